@@ -1,0 +1,1 @@
+"""Analysis: linearisation of FMUs, modal summaries (later: FRF estimation, fitting, metrics)."""

@@ -1,0 +1,126 @@
+"""Write the FMI 2.0 ``modelDescription.xml`` of an :class:`~tendonvib.fmus.ode.ExplicitODE`.
+
+The value-reference layout matches ``shim/fmi2_shim.c``: parameters, ``solver.maxStep``,
+inputs, outputs, states, state derivatives.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from xml.sax.saxutils import quoteattr
+
+from tendonvib.fmus.ode import ExplicitODE, Variable
+
+SOURCE_FILES = ("fmi2_shim.c", "model_functions.c")
+
+
+def model_identifier(model_name: str) -> str:
+    """C identifier of a model: the last part of its Modelica name (``Vibrator.Speaker`` -> ``Speaker``)."""
+    return model_name.split(".")[-1]
+
+
+def _real(
+    var: Variable,
+    vr: int,
+    causality: str,
+    variability: str,
+    start: float | None = None,
+    initial: str | None = None,
+    derivative: int | None = None,
+) -> str:
+    attrs = f' name={quoteattr(var.name)} valueReference="{vr}" causality="{causality}" variability="{variability}"'
+    if initial:
+        attrs += f' initial="{initial}"'
+    if var.description:
+        attrs += f" description={quoteattr(var.description)}"
+    real = ""
+    if var.unit:
+        real += f" unit={quoteattr(var.unit)}"
+    if start is not None:
+        real += f' start="{start!r}"'
+    if derivative is not None:
+        real += f' derivative="{derivative}"'
+    return f"    <ScalarVariable{attrs}>\n      <Real{real}/>\n    </ScalarVariable>"
+
+
+def model_description(ode: ExplicitODE, guid: str, generation_tool: str, max_step: float) -> str:
+    """The XML text of the model description."""
+    ident = model_identifier(ode.name)
+    rows: list[str] = []
+    index = 0  # 1-based ScalarVariable index, as ModelStructure needs
+    vr = 0
+    for p in ode.parameters:
+        rows.append(_real(p, vr, "parameter", "tunable", start=p.start))
+        vr += 1
+    rows.append(
+        _real(
+            Variable("solver.maxStep", "s", "Largest internal RK4 step of fmi2DoStep"),
+            vr,
+            "parameter",
+            "tunable",
+            start=max_step,
+        )
+    )
+    vr += 1
+    for u in ode.inputs:
+        rows.append(_real(u, vr, "input", "continuous", start=0.0))
+        vr += 1
+    first_output = len(rows) + 1
+    for y in ode.outputs:
+        rows.append(_real(y, vr, "output", "continuous"))
+        vr += 1
+    first_state = len(rows) + 1
+    for x in ode.states:
+        rows.append(_real(x, vr, "local", "continuous", start=x.start, initial="exact"))
+        vr += 1
+    first_derivative = len(rows) + 1
+    for k, dx in enumerate(ode.derivatives):
+        rows.append(_real(dx, vr, "local", "continuous", derivative=first_state + k))
+        vr += 1
+    index = len(rows)
+    outputs = [first_output + k for k in range(len(ode.outputs))]
+    derivatives = [first_derivative + k for k in range(len(ode.derivatives))]
+    assert index == first_derivative + len(ode.derivatives) - 1
+
+    units = sorted(
+        {v.unit for v in [*ode.parameters, *ode.inputs, *ode.outputs, *ode.states, *ode.derivatives] if v.unit} | {"s"}
+    )
+    sources = "".join(f'\n      <File name="{f}"/>' for f in SOURCE_FILES)
+    common = (
+        f'modelIdentifier="{ident}" canGetAndSetFMUstate="true" canSerializeFMUstate="true" '
+        'canNotUseMemoryManagementFunctions="true" providesDirectionalDerivative="false"'
+    )
+
+    def unknowns(indices):
+        return "".join(f'\n      <Unknown index="{i}"/>' for i in indices)
+
+    now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(ode.name)} guid="{guid}"
+  description={quoteattr(ode.description)} generationTool={quoteattr(generation_tool)}
+  generationDateAndTime="{now}" variableNamingConvention="structured" numberOfEventIndicators="0">
+  <ModelExchange {common}>
+    <SourceFiles>{sources}
+    </SourceFiles>
+  </ModelExchange>
+  <CoSimulation {common} canHandleVariableCommunicationStepSize="true">
+    <SourceFiles>{sources}
+    </SourceFiles>
+  </CoSimulation>
+  <UnitDefinitions>
+{chr(10).join(f"    <Unit name={quoteattr(u)}/>" for u in units)}
+  </UnitDefinitions>
+  <DefaultExperiment startTime="0.0" stopTime="1.0" stepSize="5e-05"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>{unknowns(outputs)}
+    </Outputs>
+    <Derivatives>{unknowns(derivatives)}
+    </Derivatives>
+    <InitialUnknowns>{unknowns(outputs + derivatives)}
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""

@@ -1,0 +1,119 @@
+"""Modelica front end: parse ``.mo`` sources with pymoca and flatten one model into a CasADi DAE.
+
+The DAE is ``r(der(x), x, z, u, p, t) = 0`` with states ``x``, algebraic variables ``z``,
+inputs ``u`` and parameters ``p`` (pymoca's CasADi backend). Units and descriptions are
+read from pymoca's flattened tree, which the CasADi model does not carry.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+
+from tendonvib.errors import ModelicaExportError
+
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+
+# pymoca 0.12 calls MX.__div__, which casadi 3.8 removed. pyproject pins casadi 3.7.2, where it
+# exists; this guard keeps a newer casadi working too (toolchain note, trap 1).
+if not hasattr(ca.MX, "__div__"):
+    ca.MX.__div__ = ca.MX.__truediv__
+
+_PYMOCA_OPTIONS = {
+    "detect_aliases": True,
+    "check_balanced": False,
+}
+
+
+@dataclass
+class Metadata:
+    """Unit and description of one flattened variable."""
+
+    unit: str = ""
+    description: str = ""
+
+
+@dataclass
+class FlatModel:
+    """A flattened Modelica model: pymoca's CasADi DAE plus variable metadata."""
+
+    name: str
+    dae: object
+    metadata: dict[str, Metadata] = field(default_factory=dict)
+    description: str = ""
+
+
+def source_files(sources: Path | str | None = None) -> list[Path]:
+    """All ``.mo`` files of a model library folder, sorted; the default is tendonvib's own."""
+    folder = Path(sources) if sources is not None else MODELS_DIR
+    if not folder.is_dir():
+        raise ModelicaExportError(str(folder), "the Modelica source folder does not exist")
+    files = sorted(folder.rglob("*.mo"))
+    if not files:
+        raise ModelicaExportError(str(folder), "the folder holds no .mo file")
+    return files
+
+
+def parse_library(files: list[Path]):
+    """Parse and merge ``.mo`` files into one pymoca AST; a syntax error names its file."""
+    from pymoca import parser
+
+    tree = None
+    for path in files:
+        if not path.is_file():
+            raise ModelicaExportError(str(path), "the Modelica source file does not exist")
+        text = path.read_text(encoding="utf-8")
+        stderr = io.StringIO()
+        try:
+            with contextlib.redirect_stderr(stderr):
+                parsed = parser.parse(text)
+        except Exception as exc:  # pymoca raises bare Exceptions on syntax errors
+            raise ModelicaExportError(path.name, f"Modelica syntax error: {exc}") from exc
+        if parsed is None or stderr.getvalue().strip():
+            message = stderr.getvalue().strip().splitlines()
+            raise ModelicaExportError(path.name, "Modelica syntax error: " + (message[0] if message else "unparsable"))
+        if tree is None:
+            tree = parsed
+        else:
+            tree.extend(parsed)
+    return tree
+
+
+def flatten(model_name: str, sources: Path | str | None = None) -> FlatModel:
+    """Flatten ``model_name`` from the library in ``sources`` into a :class:`FlatModel`.
+
+    Raises
+    ------
+    ModelicaExportError
+        On a missing file or folder, a syntax error, an unknown class, or a model pymoca
+        cannot translate.
+    """
+    from pymoca import ast
+    from pymoca import tree as pymoca_tree
+    from pymoca.backends.casadi.api import generate_model
+
+    library = parse_library(source_files(sources))
+    try:
+        flat = pymoca_tree.flatten(library, ast.ComponentRef.from_string(model_name))
+    except Exception as exc:
+        raise ModelicaExportError(model_name, f"pymoca could not flatten it: {exc}") from exc
+    flat_class = next(iter(flat.classes.values()))
+    metadata = {}
+    for name, symbol in flat_class.symbols.items():
+        unit = getattr(symbol.unit, "value", "") or ""
+        metadata[name] = Metadata(unit=str(unit), description=str(symbol.comment or ""))
+    pymoca_logger = logging.getLogger("pymoca")
+    level = pymoca_logger.level
+    pymoca_logger.setLevel(logging.ERROR)
+    try:
+        dae = generate_model(library, model_name, dict(_PYMOCA_OPTIONS))
+    except Exception as exc:
+        raise ModelicaExportError(model_name, f"pymoca could not translate it: {exc}") from exc
+    finally:
+        pymoca_logger.setLevel(level)
+    return FlatModel(name=model_name, dae=dae, metadata=metadata, description=str(flat_class.comment or ""))

@@ -1,0 +1,267 @@
+"""Reduce a flattened DAE to an explicit ODE ``xdot = f(x, u, p, t)``, ``y = g(x, u, p, t)``.
+
+The DAEs of lumped circuits and mechanics are affine in the unknowns ``w = [der(x); z]``
+(``r(w) = J w + r0``), up to explicit nonlinear chains such as smoothed friction. The reduction
+checks that ``J`` is structurally regular (``casadi.sprank``: a structurally singular Jacobian means a
+higher-index or ill-posed model), then solves ``J w = -r0`` symbolically block by block in the
+block-triangular (Dulmage-Mendelsohn) order of ``J``, so that the many trivial connection
+equations cost one division each instead of a dense symbolic factorisation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from tendonvib.errors import ModelicaExportError
+from tendonvib.fmus.modelica import FlatModel, Metadata
+
+
+@dataclass
+class Variable:
+    """One interface variable of an explicit ODE model."""
+
+    name: str
+    unit: str = ""
+    description: str = ""
+    start: float = 0.0
+
+
+@dataclass
+class ExplicitODE:
+    """An explicit ODE model, ready for code generation.
+
+    ``f(x, u, p, t)`` returns ``der(x)``; ``g(x, u, p, t)`` returns the outputs ``y``.
+    """
+
+    name: str
+    states: list[Variable]
+    inputs: list[Variable]
+    outputs: list[Variable]
+    parameters: list[Variable]
+    f: ca.Function
+    g: ca.Function
+    description: str = ""
+    derivatives: list[Variable] = field(default_factory=list)
+
+    def linearize(self, parameters: dict[str, float] | None = None):
+        """State-space matrices ``(A, B, C, D)`` at x = 0, u = 0 (exact for a linear model)."""
+        p = self.parameter_vector(parameters)
+        x = ca.SX.sym("x", len(self.states))
+        u = ca.SX.sym("u", len(self.inputs))
+        t = ca.SX.sym("t")
+        fx = self.f(x, u, p, t)
+        gx = self.g(x, u, p, t)
+        jac = ca.Function(
+            "linearization", [x, u, t], [ca.jacobian(fx, x), ca.jacobian(fx, u), ca.jacobian(gx, x), ca.jacobian(gx, u)]
+        )
+        zeros = (np.zeros(len(self.states)), np.zeros(len(self.inputs)), 0.0)
+        return tuple(np.array(m, dtype=float) for m in jac(*zeros))
+
+    def parameter_vector(self, parameters: dict[str, float] | None = None) -> np.ndarray:
+        """Start values of the parameters with ``parameters`` (name -> value) applied."""
+        values = {v.name: v.start for v in self.parameters}
+        for name, value in (parameters or {}).items():
+            if name not in values:
+                raise KeyError(f"model {self.name} has no parameter {name!r}")
+            values[name] = float(value)
+        return np.array([values[v.name] for v in self.parameters], dtype=float)
+
+
+def _numeric(value) -> float | None:
+    if isinstance(value, (ca.MX, ca.SX)):
+        if value.is_constant():
+            return float(ca.DM(ca.evalf(value)))
+        return None
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        return None
+    return number
+
+
+def _variable(name: str, metadata: dict[str, Metadata], start: float = 0.0) -> Variable:
+    info = metadata.get(name, Metadata())
+    return Variable(name=name, unit=info.unit, description=info.description, start=start)
+
+
+def _short(expr, limit: int = 120) -> str:
+    text = str(expr)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def reduce_to_ode(flat: FlatModel) -> ExplicitODE:
+    """Turn a :class:`FlatModel` into an :class:`ExplicitODE`.
+
+    Raises
+    ------
+    ModelicaExportError
+        If the model is unbalanced, not affine in its derivatives and algebraic variables,
+        structurally singular, has a parameter without a value or a self-referencing modifier.
+    """
+    m = flat.dae
+    name = flat.name
+
+    def sym(variables):
+        return ca.vertcat(*[v.symbol for v in variables]) if variables else ca.MX(0, 1)
+
+    n_eq = len(m.equations)
+    n_unknown = len(m.der_states) + len(m.alg_states)
+    if n_eq != n_unknown:
+        raise ModelicaExportError(name, f"the model is unbalanced: {n_eq} equations for {n_unknown} unknowns")
+    if m.delay_states:
+        raise ModelicaExportError(name, "delay() is not supported")
+
+    # Parameters with a numeric binding are tunable; the others are expressions of them.
+    free, dependent = [], []
+    for p in m.parameters:
+        number = _numeric(p.value)
+        if number is None and isinstance(p.value, ca.MX):
+            if ca.depends_on(p.value, p.symbol):
+                raise ModelicaExportError(
+                    name, f"parameter {p.symbol.name()} is bound to itself (a modifier refers to its own name)"
+                )
+            dependent.append(p)
+        elif number is None or np.isnan(number):
+            raise ModelicaExportError(name, f"parameter {p.symbol.name()} has no value")
+        else:
+            free.append((p, number))
+
+    residual = ca.vertcat(*m.equations)
+    known_syms = [c.symbol for c in m.constants]
+    known_vals = [ca.MX(_numeric(c.value)) if _numeric(c.value) is not None else c.value for c in m.constants]
+    outputs_expr = []
+    pick = {v.symbol.name(): v.symbol for v in [*m.states, *m.der_states, *m.alg_states, *m.inputs]}
+    output_names = [o if isinstance(o, str) else o.symbol.name() for o in m.outputs]
+    for out_name in output_names:
+        canonical, sign = m.alias_relation.canonical_signed(out_name)
+        if out_name in pick:
+            outputs_expr.append(pick[out_name])
+        elif canonical in pick:
+            outputs_expr.append(sign * pick[canonical])
+        else:
+            raise ModelicaExportError(name, f"output {out_name} is not determined by any equation")
+    y_expr = ca.vertcat(*outputs_expr) if outputs_expr else ca.MX(0, 1)
+
+    dep_syms = [p.symbol for p in dependent] + known_syms
+    dep_vals = [p.value for p in dependent] + known_vals
+    for _ in range(len(dep_syms) + 1):
+        if not dep_syms or not ca.depends_on(ca.vertcat(residual, y_expr), ca.vertcat(*dep_syms)):
+            break
+        residual, y_expr = ca.substitute([residual, y_expr], dep_syms, dep_vals)
+    else:
+        raise ModelicaExportError(name, "the parameter bindings form a cycle")
+
+    xd, z, x, u = sym(m.der_states), sym(m.alg_states), sym(m.states), sym(m.inputs)
+    p = ca.vertcat(*[q.symbol for q, _ in free]) if free else ca.MX(0, 1)
+    t = m.time
+    mx_fun = ca.Function("r", [xd, z, x, u, p, t], [residual, y_expr])
+    try:
+        sx_fun = mx_fun.expand()
+    except RuntimeError as exc:
+        raise ModelicaExportError(name, f"an equation uses an operation that cannot be expanded: {exc}") from exc
+
+    nx, nz, nu, npar = x.shape[0], z.shape[0], u.shape[0], p.shape[0]
+    W = ca.SX.sym("w", nx + nz)
+    X, U, P, T = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", npar), ca.SX.sym("t")
+    r_sx, y_sx = sx_fun(W[:nx], W[nx:], X, U, P, T)
+    jac = ca.jacobian(r_sx, W)
+    unknown_names = [v.symbol.name() for v in m.der_states] + [v.symbol.name() for v in m.alg_states]
+    rank = ca.sprank(jac)
+    if rank < nx + nz:
+        unused = [unknown_names[j] for j in range(nx + nz) if jac[:, j].nnz() == 0]
+        detail = f"; variables in no equation: {', '.join(unused[:5])}" if unused else ""
+        raise ModelicaExportError(
+            name,
+            f"the system is structurally singular (structural rank {rank} of {nx + nz}; "
+            f"higher index or an under-determined subsystem){detail}",
+        )
+
+    try:
+        solution = _solve_blockwise(r_sx, jac, W)
+    except _NonlinearBlock as exc:
+        shown = "; ".join(_short(m.equations[i]) for i in exc.rows[:3])
+        unknowns = ", ".join(unknown_names[j] for j in exc.cols[:5])
+        raise ModelicaExportError(
+            name,
+            f"equations are nonlinear in the derivatives or algebraic variables they determine ({unknowns}): {shown}",
+        ) from None
+    xdot = solution[:nx]
+    y = ca.substitute(y_sx, W, solution)
+    f = ca.Function("tv_f", [X, U, P, T], [xdot], ["x", "u", "p", "t"], ["xdot"])
+    g = ca.Function("tv_g", [X, U, P, T], [y], ["x", "u", "p", "t"], ["y"])
+
+    md = flat.metadata
+    states = [_variable(v.symbol.name(), md, _numeric(v.start) or 0.0) for v in m.states]
+    ode = ExplicitODE(
+        name=name,
+        states=states,
+        derivatives=[
+            Variable(
+                name=f"der({s.name})",
+                unit=(f"{s.unit}/s" if s.unit else "1/s"),
+                description=f"Time derivative of {s.name}",
+            )
+            for s in states
+        ],
+        inputs=[_variable(v.symbol.name(), md) for v in m.inputs],
+        outputs=[_variable(o, md) for o in output_names],
+        parameters=[_variable(q.symbol.name(), md, value) for q, value in free],
+        f=f,
+        g=g,
+        description=flat.description,
+    )
+    probe = f(np.zeros(nx), np.zeros(nu), ode.parameter_vector(), 0.0)
+    if not np.all(np.isfinite(np.array(probe, dtype=float))):
+        raise ModelicaExportError(name, "the equations are singular at the parameters' start values")
+    return ode
+
+
+class _NonlinearBlock(Exception):
+    def __init__(self, rows, cols):
+        super().__init__("nonlinear block")
+        self.rows, self.cols = list(rows), list(cols)
+
+
+def _solve_blockwise(residual: ca.SX, jac: ca.SX, w: ca.SX) -> ca.SX:
+    """Solve ``residual(w) = 0`` block by block in block-triangular order.
+
+    Each block must be affine in its own unknowns; it may depend nonlinearly on unknowns of
+    blocks solved before it (an explicit chain such as a friction force ``f_c tanh(v / v_s)``).
+    """
+    n = w.shape[0]
+    _, rowperm, colperm, rowblock, colblock, _, _ = jac.sparsity().btf()
+    blocks = [
+        (rowperm[rowblock[b] : rowblock[b + 1]], colperm[colblock[b] : colblock[b + 1]])
+        for b in range(len(rowblock) - 1)
+    ]
+    solved = [None] * n
+    remaining = list(blocks)
+    known_idx, known_val = [], []
+    while remaining:
+        progress = False
+        for block in list(remaining):
+            rows, cols = block
+            depends = {j for i in rows for j in range(n) if jac.sparsity().has_nz(i, j)} - set(cols)
+            if any(solved[j] is None for j in depends):
+                continue
+            r_b = residual[rows]
+            if known_idx:
+                r_b = ca.substitute(r_b, ca.vertcat(*[w[j] for j in known_idx]), ca.vertcat(*known_val))
+            w_b = ca.vertcat(*[w[j] for j in cols])
+            j_bb = ca.jacobian(r_b, w_b)
+            if ca.depends_on(j_bb, w_b):
+                raise _NonlinearBlock(rows, cols)
+            r0 = ca.substitute(r_b, w_b, ca.DM.zeros(len(cols)))
+            sol = -r0 / j_bb if len(cols) == 1 else ca.solve(j_bb, -r0)
+            for k, j in enumerate(cols):
+                solved[j] = sol[k]
+                known_idx.append(j)
+                known_val.append(sol[k])
+            remaining.remove(block)
+            progress = True
+        if not progress:  # cannot happen for a block-triangular permutation
+            raise RuntimeError("block-triangular elimination made no progress")
+    return ca.vertcat(*solved)

@@ -1,0 +1,214 @@
+package Vibrator "The speaker-based tendon vibrator of Celik, Gilbert and O'Malley (IEEE/ASME TMech 2013), sections II-A to II-D. Parameter values: see tendonvib/models/README.md"
+
+  model ServoAmplifier "PWM DC servo amplifier in current mode: coil current follows k_a u through a first-order current loop"
+    parameter Real k_a(unit = "A/V") = -0.13483 "Transconductance, signed (per setup, see README)";
+    parameter Real f_loop(unit = "Hz") = 2000.0 "Bandwidth of the current loop (first order)";
+    input Real u(unit = "V") "Command voltage";
+    Real i_set(unit = "A") "Current commanded by the current loop";
+    Electrical.Pin p "Output terminal";
+    Electrical.Pin n "Return terminal";
+    Electrical.SignalCurrent src "Current source of the output stage";
+  equation
+    der(i_set) = 2.0 * 3.141592653589793 * f_loop * (k_a * u - i_set);
+    src.i_in = i_set;
+    connect(src.p, p);
+    connect(src.n, n);
+  end ServoAmplifier;
+
+  model VoiceCoil "Voice-coil transducer: force Bl i on the coil (cone) and -Bl i on the magnet (base), back-EMF Bl v_rel; coil resistance Re"
+    extends Electrical.TwoPin;
+    parameter Real bl(unit = "N/A") = 5.0 "Force factor";
+    parameter Real r_coil(unit = "Ohm") = 5.5 "DC resistance of the coil";
+    Translational.Flange magnet "Flange on the magnet (speaker base)";
+    Translational.Flange coil "Flange on the coil (cone)";
+    Real emf(unit = "V") "Back-EMF";
+  equation
+    emf = bl * (coil.v - magnet.v);
+    v = r_coil * i + emf;
+    coil.f = -bl * i;
+    magnet.f = bl * i;
+  end VoiceCoil;
+
+  model Speaker "Speaker with cone accelerometer and contact tip, current-mode amplifier and a base on a compliant mount; mechanical port for the encoder rod"
+    parameter Real Ka(unit = "A/V") = -0.13483 "Servo amplifier transconductance, signed; the encoder-attached setup value (Table II)";
+    parameter Real f_bw(unit = "Hz") = 2000.0 "Current-loop bandwidth of the servo amplifier";
+    parameter Real Bl(unit = "N/A") = 5.0 "Force factor of the voice coil";
+    parameter Real Re(unit = "Ohm") = 5.5 "Coil resistance";
+    parameter Real m_cone(unit = "kg") = 0.017646 "Moving mass: cone and coil (4.55 g) plus accelerometer, contact tip and glue";
+    parameter Real k_susp(unit = "N/m") = 993.0 "Suspension stiffness (1/Cms)";
+    parameter Real d_susp(unit = "N.s/m") = 1.4836 "Suspension damping, contact tip included";
+    parameter Real m_base(unit = "kg") = 0.5 "Mass of the speaker frame and magnet";
+    parameter Real k_mount(unit = "N/m") = 1.7765e6 "Stiffness of the base mount (300 Hz with m_base)";
+    parameter Real d_mount(unit = "N.s/m") = 376.99 "Damping of the base mount (damping ratio 0.2)";
+    input Real u(unit = "V") "Command voltage from the DAC";
+    input Real F_ext(unit = "N") "External force on the cone from the encoder rod, positive outward";
+    output Real x_cone(unit = "m") "Absolute cone displacement";
+    output Real v_cone(unit = "m/s") "Absolute cone velocity";
+    output Real a_cone(unit = "m/s2") "Absolute cone acceleration (cone accelerometer)";
+    output Real a_base(unit = "m/s2") "Absolute base acceleration (base accelerometer)";
+    output Real x_base(unit = "m") "Absolute base displacement";
+    output Real i_coil(unit = "A") "Coil current";
+    output Real v_coil(unit = "V") "Coil terminal voltage";
+    ServoAmplifier amp(k_a = Ka, f_loop = f_bw) "Current-mode servo amplifier";
+    VoiceCoil coil(bl = Bl, r_coil = Re) "Voice coil";
+    Electrical.Ground gnd "Amplifier ground";
+    Translational.Mass cone(m = m_cone) "Cone, coil, accelerometer and tip";
+    Translational.SpringDamper suspension(c = k_susp, d = d_susp) "Spider and surround";
+    Translational.Mass base(m = m_base) "Frame and magnet";
+    Translational.SpringDamper mount(c = k_mount, d = d_mount) "Base mount";
+    Translational.Fixed ground "Laboratory frame";
+    Translational.Force rod "Force of the encoder rod on the cone";
+  equation
+    amp.u = u;
+    rod.f_in = F_ext;
+    connect(amp.p, coil.p);
+    connect(coil.n, amp.n);
+    connect(amp.n, gnd.p);
+    connect(ground.flange, mount.flange_a);
+    connect(mount.flange_b, base.flange);
+    connect(base.flange, suspension.flange_a);
+    connect(suspension.flange_b, cone.flange);
+    connect(base.flange, coil.magnet);
+    connect(coil.coil, cone.flange);
+    connect(rod.flange, cone.flange);
+    x_cone = cone.s;
+    v_cone = cone.v;
+    a_cone = cone.a;
+    a_base = base.a;
+    x_base = base.s;
+    i_coil = coil.i;
+    v_coil = coil.v;
+  end Speaker;
+
+  model EncoderSlide "Encoder read head on a ball-slide carriage, joined to the cone by a glued metal rod modelled as a stiff spring-damper"
+    parameter Real k_joint(unit = "N/m") = 7.0e4 "Stiffness of the rod and glue joint (joint mode 337 Hz)";
+    parameter Real d_joint(unit = "N.s/m") = 3.3057 "Damping of the rod joint (damping ratio 0.05)";
+    parameter Real m_slide(unit = "kg") = 0.13538 "Read head, carriage and rod (7.7 times the moving cone mass)";
+    parameter Real d_slide(unit = "N.s/m") = 4.6619 "Viscous friction of the ball slide";
+    parameter Real f_coulomb(unit = "N") = 0.0 "Coulomb friction of the ball slide (0: Table II fits a linear model)";
+    parameter Real v_coulomb(unit = "m/s") = 1e-3 "Velocity scale of the smoothed Coulomb friction";
+    input Real x_cone(unit = "m") "Cone displacement at the rod end";
+    input Real v_cone(unit = "m/s") "Cone velocity at the rod end";
+    output Real F_joint(unit = "N") "Force of the rod on the cone, positive outward";
+    output Real x_head(unit = "m") "Read-head displacement (before encoder quantization)";
+    output Real v_head(unit = "m/s") "Read-head velocity";
+    Translational.PrescribedMotion rodEnd "Rod end glued to the cone";
+    Translational.SpringDamper joint(c = k_joint, d = d_joint) "Rod and glue joint";
+    Translational.Mass carriage(m = m_slide) "Read head and carriage";
+    Translational.Damper viscous(d = d_slide) "Viscous slide friction";
+    Translational.CoulombFriction coulomb(f_c = f_coulomb, v_smooth = v_coulomb) "Smoothed Coulomb slide friction";
+    Translational.Fixed rail "Slide rail, fixed to the laboratory frame";
+  equation
+    rodEnd.s_in = x_cone;
+    rodEnd.v_in = v_cone;
+    connect(rodEnd.flange, joint.flange_a);
+    connect(joint.flange_b, carriage.flange);
+    connect(rail.flange, viscous.flange_a);
+    connect(viscous.flange_b, carriage.flange);
+    connect(rail.flange, coulomb.flange_a);
+    connect(coulomb.flange_b, carriage.flange);
+    F_joint = rodEnd.flange.f;
+    x_head = carriage.s;
+    v_head = carriage.v;
+  end EncoderSlide;
+
+  model VibratorWithEncoder "Monolithic Speaker + EncoderSlide, the reference that the split co-simulation must converge to"
+    input Real u(unit = "V") "Command voltage from the DAC";
+    output Real x_head(unit = "m") "Read-head displacement";
+    output Real x_cone(unit = "m") "Absolute cone displacement";
+    output Real a_cone(unit = "m/s2") "Absolute cone acceleration";
+    output Real a_base(unit = "m/s2") "Absolute base acceleration";
+    Speaker speaker "Speaker";
+    EncoderSlide slide "Encoder slide";
+  equation
+    speaker.u = u;
+    speaker.F_ext = slide.F_joint;
+    slide.x_cone = speaker.x_cone;
+    slide.v_cone = speaker.v_cone;
+    x_head = slide.x_head;
+    x_cone = speaker.x_cone;
+    a_cone = speaker.a_cone;
+    a_base = speaker.a_base;
+  end VibratorWithEncoder;
+
+  model AccelerometerConditioning "Common conditioning (Fig. 1(c), middle row) and the digital-path conditioning (top row)"
+    parameter Real S_cone(unit = "V.s2/m") = 4.12475e-4 "Cone accelerometer sensitivity (4.045 mV/g)";
+    parameter Real S_base(unit = "V.s2/m") = 2.91639e-4 "Base accelerometer sensitivity (2.860 mV/g)";
+    parameter Real RG_cone(unit = "Ohm") = 12524.0 "AD620 gain resistor, cone channel (G = 4.944: 20 mV/g)";
+    parameter Real RG_base(unit = "Ohm") = 8242.9 "AD620 gain resistor, base channel (G = 6.993: 20 mV/g)";
+    parameter Real RG_diff(unit = "Ohm") = 1e12 "AD620 gain resistor of the differential stage (open: unity gain)";
+    parameter Real R_hp(unit = "Ohm") = 326.1e3 "High-pass shunt resistor (fc = 0.488 Hz)";
+    parameter Real C_hp(unit = "F") = 1e-6 "High-pass series capacitor";
+    parameter Real R_lp_in(unit = "Ohm") = 10e3 "Anti-alias low-pass input resistor";
+    parameter Real R_lp_f(unit = "Ohm") = 100e3 "Anti-alias low-pass feedback resistor (pass-band gain 10)";
+    parameter Real C_lp_f(unit = "F") = 6.3662e-9 "Anti-alias low-pass feedback capacitor (fc = 250 Hz)";
+    parameter Real R_g2_in(unit = "Ohm") = 10e3 "Gain-2 stage input resistor";
+    parameter Real R_g2_f(unit = "Ohm") = 20e3 "Gain-2 stage feedback resistor";
+    parameter Real R_load(unit = "Ohm") = 1e6 "Input impedance of the DAQ analog input (ideal op-amps make it irrelevant)";
+    input Real a_cone(unit = "m/s2") "Cone acceleration";
+    input Real a_base(unit = "m/s2") "Base acceleration";
+    output Real v_cone_amp(unit = "V") "Cone channel after its AD620";
+    output Real v_base_amp(unit = "V") "Base channel after its AD620";
+    output Real v_diff(unit = "V") "Differential acceleration after the 0.488 Hz high-pass (to the analog integrator)";
+    output Real v_adc(unit = "V") "Digital path: after the 250 Hz low-pass (gain 10) and the gain-2 stage (to the ADC)";
+    Circuits.Accelerometer accCone(sensitivity = S_cone) "Accelerometer 1, on the cone";
+    Circuits.Accelerometer accBase(sensitivity = S_base) "Accelerometer 2, on the base";
+    Electrical.Ground gnd "Signal ground";
+    Circuits.InstrumentationAmplifier ampCone(R_gain = RG_cone) "AD620, cone channel";
+    Circuits.InstrumentationAmplifier ampBase(R_gain = RG_base) "AD620, base channel";
+    Circuits.InstrumentationAmplifier ampDiff(R_gain = RG_diff) "AD620, unity-gain differential stage";
+    Circuits.BufferedHighPass hp(R_shunt = R_hp, C_series = C_hp) "First-order high-pass, 0.488 Hz";
+    Circuits.InvertingLowPass lp(R_input = R_lp_in, R_feedback = R_lp_f, C_feedback = C_lp_f) "Anti-alias low-pass, 250 Hz, gain -10";
+    Circuits.InvertingAmplifier g2(R_input = R_g2_in, R_feedback = R_g2_f) "Gain stage, -2";
+    Electrical.Resistor adcLoad(R = R_load) "Input impedance of the DAQ analog input";
+  equation
+    accCone.a = a_cone;
+    accBase.a = a_base;
+    connect(accCone.out, ampCone.inp);
+    connect(ampCone.inn, gnd.p);
+    connect(accBase.out, ampBase.inp);
+    connect(ampBase.inn, gnd.p);
+    connect(ampCone.out, ampDiff.inp);
+    connect(ampBase.out, ampDiff.inn);
+    connect(ampDiff.out, hp.inp);
+    connect(hp.out, lp.inp);
+    connect(lp.out, g2.inp);
+    connect(g2.out, adcLoad.p);
+    connect(adcLoad.n, gnd.p);
+    v_cone_amp = ampCone.out.v;
+    v_base_amp = ampBase.out.v;
+    v_diff = hp.out.v;
+    v_adc = g2.out.v;
+  end AccelerometerConditioning;
+
+  model AnalogDoubleIntegrator "Analog double integrator of Fig. 1(c), bottom row: HPF - LPF - HPF - LPF - HPF; 1 V per mm above about 3 Hz for 20 mV/g input"
+    parameter Real R_hp(unit = "Ohm") = 318.31e3 "High-pass shunt resistors (fc = 0.5 Hz)";
+    parameter Real C_hp(unit = "F") = 1e-6 "High-pass series capacitors";
+    parameter Real R_in(unit = "Ohm") = 10e3 "Integrator input resistors";
+    parameter Real R_f(unit = "Ohm") = 742.94e3 "Integrator feedback resistors (fc = 1.5 Hz)";
+    parameter Real C_f(unit = "F") = 142.81e-9 "Integrator feedback capacitors (1/(R_in C_f) = 700.24 1/s)";
+    parameter Real R_load(unit = "Ohm") = 1e6 "Input impedance of the DAQ analog input (ideal op-amps make it irrelevant)";
+    input Real v_in(unit = "V") "Conditioned differential acceleration";
+    output Real v_out(unit = "V") "Displacement signal";
+    Electrical.SignalVoltage src "Input from the conditioning board";
+    Electrical.Ground gnd "Signal ground";
+    Circuits.BufferedHighPass hp1(R_shunt = R_hp, C_series = C_hp) "High-pass before the first integration";
+    Circuits.InvertingLowPass int1(R_input = R_in, R_feedback = R_f, C_feedback = C_f) "First integration";
+    Circuits.BufferedHighPass hp2(R_shunt = R_hp, C_series = C_hp) "High-pass between the integrations";
+    Circuits.InvertingLowPass int2(R_input = R_in, R_feedback = R_f, C_feedback = C_f) "Second integration";
+    Circuits.BufferedHighPass hp3(R_shunt = R_hp, C_series = C_hp) "High-pass after the second integration";
+    Electrical.Resistor adcLoad(R = R_load) "Input impedance of the DAQ analog input";
+  equation
+    src.v_in = v_in;
+    connect(src.n, gnd.p);
+    connect(src.p, hp1.inp);
+    connect(hp1.out, int1.inp);
+    connect(int1.out, hp2.inp);
+    connect(hp2.out, int2.inp);
+    connect(int2.out, hp3.inp);
+    connect(hp3.out, adcLoad.p);
+    connect(adcLoad.n, gnd.p);
+    v_out = hp3.out.v;
+  end AnalogDoubleIntegrator;
+
+end Vibrator;
