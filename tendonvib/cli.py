@@ -1,4 +1,4 @@
-"""Command-line interface: ``tendonvib build-fmus`` and ``tendonvib summary``."""
+"""Command-line interface of tendonvib."""
 
 from __future__ import annotations
 
@@ -56,6 +56,30 @@ def _summary(args) -> int:
     return 0
 
 
+def _run(args) -> int:
+    from tendonvib.cosim.master import simulate
+    from tendonvib.cosim.system import ConfigError, load_system, ready_systems
+
+    if args.list:
+        from tendonvib.cosim.system import load_config
+
+        for name in ready_systems():
+            print(f"{name:22s} {load_config(name).get('description', '')}")
+        return 0
+    if not args.system:
+        raise ConfigError("give a system (a TOML file or a ready system's name; see --list)")
+    if args.duration is not None and not args.duration > 0:
+        raise ConfigError(f"--duration must be positive, got {args.duration} s")
+    system = load_system(args.system, args.set, duration_s=args.duration)
+    out = args.out or f"{system.name}.h5"
+    result = simulate(system, out=out, progress=not args.quiet)
+    print(
+        f"{result.path}: {system.duration_s:g} s at {system.daq_rate_hz:g} Hz, "
+        f"{len(result.units)} channels, {result.wall_s:.1f} s wall"
+    )
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tendonvib`` console command."""
     parser = argparse.ArgumentParser(prog="tendonvib", description=__doc__)
@@ -65,12 +89,29 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(func=_build_fmus)
     p = sub.add_parser("summary", help="build the FMUs and print the vibrator's frequency-response summary")
     p.set_defaults(func=_summary)
+    p = sub.add_parser("run", help="run a co-simulation and write its result file (HDF5)")
+    p.add_argument("system", nargs="?", help="TOML system file, or the name of a ready system")
+    p.add_argument("--out", help="result file (default: <system name>.h5)")
+    p.add_argument("--duration", type=float, help="simulated duration, s")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="PATH=VALUE",
+        help="override a setting, e.g. daq.rate_hz=500 or components.speaker.parameters.Ka=-0.1",
+    )
+    p.add_argument("--list", action="store_true", help="list the ready systems")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_run)
     args = parser.parse_args(argv)
     try:
         return args.func(args)
     except TendonvibError as exc:
         print(f"tendonvib: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("tendonvib: interrupted; no partial output was kept", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

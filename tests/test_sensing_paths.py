@@ -1,0 +1,85 @@
+"""Analog and digital double integration in the co-simulation, with ideal sensors, at 20 kHz.
+
+One run of a 20 Hz sine (detached speaker, conditioning FMU, analog integrator FMU, 32-bit
+converters, digital integrator). Each displacement estimate must equal the true relative
+displacement (cone minus base) times its chain's analytic response: the conditioning
+circuit (from its R and C values), then the analog integrator circuit, or the ADC and the
+discrete Butterworth-trapezoid cascade. Tolerance 0.1 % and 0.05 degree: the coupling
+between FMUs is second-order accurate (error ~ (w h)^2 = 4e-5 at 20 Hz) and the phasors are
+exact over whole periods.
+"""
+
+import numpy as np
+import pytest
+from analytic import ad620_gain, high_pass, inverting_low_pass
+from scipy import signal
+from sine_response import start_values
+from systems import vibrator
+
+from tendonvib.cosim.integrator import double_integrator_sos
+from tendonvib.cosim.master import simulate
+from tendonvib.cosim.system import load_system
+
+F0 = 20.0
+SETTLE_S = 6.0  # slowest transient: the analog 0.5 Hz high-passes, t^2 exp(-3.14 t) = 2e-7 at 6 s
+ADC_V_PER_MPS2 = 0.04078857
+
+
+@pytest.fixture(scope="module")
+def run():
+    record = {
+        "x_cone": {"from": "speaker.x_cone"},
+        "x_base": {"from": "speaker.x_base"},
+        "analog": {"from": "adc.analog"},
+        "digital": {"from": "digital.out"},
+    }
+    system = load_system(
+        vibrator(
+            {"block": "sine", "options": {"f_hz": F0}}, SETTLE_S + 1 / F0, encoder=False, sensing=True, record=record
+        )
+    )
+    return simulate(system)
+
+
+def phasor(run, name):
+    n = int(round(20000 / F0))
+    t, y = run["time_s"][-n:], run[name][-n:]
+    return 2 * np.mean(y * np.exp(-2j * np.pi * F0 * t))
+
+
+def relative_acceleration_to_v_diff(fmus, s):
+    """Cone and base channel gains (V per m/s^2, incl. the 0.488 Hz high-pass) at s."""
+    p = start_values(fmus["Vibrator.AccelerometerConditioning"])
+    hp = high_pass(p["R_hp"], p["C_hp"])(s)
+    g_diff = ad620_gain(p["RG_diff"])
+    cone = p["S_cone"] * ad620_gain(p["RG_cone"]) * g_diff * hp
+    base = p["S_base"] * ad620_gain(p["RG_base"]) * g_diff * hp
+    lp = inverting_low_pass(p["R_lp_in"], p["R_lp_f"], p["C_lp_f"])(s) * (-p["R_g2_f"] / p["R_g2_in"])
+    return cone, base, lp
+
+
+def assert_close(measured, expected, label):
+    ratio = measured / expected
+    assert abs(abs(ratio) - 1) < 1e-3, f"{label}: magnitude off by {abs(ratio) - 1:.2e}"
+    assert abs(np.degrees(np.angle(ratio))) < 0.05, f"{label}: phase off by {np.degrees(np.angle(ratio)):.3f} deg"
+
+
+def test_digital_path(run, fmus):
+    s = 2j * np.pi * F0
+    cone, base, lp = relative_acceleration_to_v_diff(fmus, s)
+    xc, xb = phasor(run, "x_cone"), phasor(run, "x_base")
+    v_adc = s**2 * (cone * xc - base * xb) * lp
+    _, h = signal.sosfreqz(double_integrator_sos(20000.0), worN=[F0], fs=20000.0)
+    expected = v_adc / ADC_V_PER_MPS2 * h[0]
+    assert_close(phasor(run, "digital"), expected, "digital")
+
+
+def test_analog_path(run, fmus):
+    s = 2j * np.pi * F0
+    cone, base, _ = relative_acceleration_to_v_diff(fmus, s)
+    p = start_values(fmus["Vibrator.AnalogDoubleIntegrator"])
+    hp = high_pass(p["R_hp"], p["C_hp"])(s)
+    integ = inverting_low_pass(p["R_in"], p["R_f"], p["C_f"])(s)
+    xc, xb = phasor(run, "x_cone"), phasor(run, "x_base")
+    expected = s**2 * (cone * xc - base * xb) * hp**3 * integ**2
+    assert_close(phasor(run, "analog"), expected, "analog")

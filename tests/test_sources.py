@@ -1,0 +1,58 @@
+"""Excitation signals against their closed forms."""
+
+import numpy as np
+import pytest
+
+from tendonvib.cosim.sources import FrequencyProfile, Multisine, ProfileSine, SweptSine, schroeder_phases
+from tendonvib.errors import TendonvibError
+
+
+@pytest.mark.parametrize(("lines", "expected"), [(10, 1.92), (50, 1.72), (200, 1.69)])
+def test_schroeder_crest_factor(lines, expected):
+    """Reference values for consecutive lines (reference-values.md), to 0.02."""
+    T = 1.6384
+    m = Multisine(f_min_hz=1 / T, f_max_hz=lines / T, period_s=T)
+    assert len(m.lines) == lines
+    assert m.crest_factor == pytest.approx(expected, abs=0.02)
+    assert m.crest_factor <= 2.0
+
+
+def test_paper_multisine_is_periodic_with_flat_lines():
+    m = Multisine()  # 1-100 Hz, period 2^15 / 20 kHz
+    t = np.arange(2**15) / 20000.0
+    x = m(t)
+    np.testing.assert_allclose(m(t + m.period_s), x, atol=1e-9)
+    spectrum = np.abs(np.fft.rfft(x))
+    k = np.rint(m.lines * m.period_s).astype(int)
+    assert k[0] == 2 and k[-1] == 163  # 1.22 Hz to 99.5 Hz
+    np.testing.assert_allclose(spectrum[k], spectrum[k[0]], rtol=1e-9)  # flat
+    others = np.delete(spectrum, k)
+    assert others.max() < 1e-9 * spectrum[k[0]]  # nothing between the lines: no leakage
+    assert np.max(np.abs(x)) == pytest.approx(1.0)
+
+
+def test_schroeder_phase_formula():
+    np.testing.assert_allclose(schroeder_phases(4), -np.pi * np.array([0, 2, 6, 12]) / 4)
+
+
+def test_multisine_band_above_nyquist_is_refused():
+    with pytest.raises(TendonvibError, match="Nyquist"):
+        Multisine(f_max_hz=300.0, fs_hz=500.0)
+
+
+@pytest.mark.parametrize("law", ["linear", "log"])
+def test_swept_sine_phase_is_the_integral_of_its_frequency(law):
+    s = SweptSine(1.0, 50.0, 30.0, law=law)
+    t = np.linspace(0, 30, 300001)
+    numeric = (
+        2 * np.pi * np.concatenate([[0], np.cumsum(0.5 * (s.frequency(t[1:]) + s.frequency(t[:-1])) * np.diff(t))])
+    )
+    np.testing.assert_allclose(s.phase(t), numeric, rtol=1e-7, atol=1e-6)
+
+
+def test_profile_phase_is_exact_for_a_ramp():
+    p = FrequencyProfile([0.0, 10.0], [20.0, 100.0])
+    t = np.array([0.0, 5.0, 10.0, 12.0])
+    cycles = np.array([0.0, 20 * 5 + 0.5 * 8 * 25, 20 * 10 + 0.5 * 8 * 100, 600 + 200])
+    np.testing.assert_allclose(p.phase(t) / (2 * np.pi), cycles)
+    np.testing.assert_allclose(ProfileSine(p, 2.0)(t), 2.0 * np.sin(2 * np.pi * cycles), atol=1e-9)
