@@ -72,7 +72,7 @@ def _run(args) -> int:
         raise ConfigError(f"--duration must be positive, got {args.duration} s")
     system = load_system(args.system, args.set, duration_s=args.duration)
     out = args.out or f"{system.name}.h5"
-    result = simulate(system, out=out, progress=not args.quiet)
+    result = simulate(system, out=out, progress=not args.quiet, resume=args.resume)
     print(
         f"{result.path}: {system.duration_s:g} s at {system.daq_rate_hz:g} Hz, "
         f"{len(result.units)} channels, {result.wall_s:.1f} s wall"
@@ -102,6 +102,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--list", action="store_true", help="list the ready systems")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--resume", action="store_true", help="continue an interrupted run of the same system from its last checkpoint"
+    )
     p.set_defaults(func=_run)
     args = parser.parse_args(argv)
     try:
@@ -110,7 +113,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tendonvib: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("tendonvib: interrupted; no partial output was kept", file=sys.stderr)
+        print(
+            "tendonvib: interrupted; a run interrupted after its first checkpoint keeps <out>.partial, "
+            "continue it with --resume",
+            file=sys.stderr,
+        )
         return 130
 
 

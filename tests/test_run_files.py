@@ -133,3 +133,50 @@ def test_interrupted_run_leaves_no_file(tmp_path, monkeypatch):
 def test_override_syntax_errors_are_clear():
     with pytest.raises(ConfigError, match="path=value"):
         load_system("sweep-encoder", ["daq.rate_hz"])
+
+
+def test_interrupted_run_resumes_to_the_same_result(tmp_path, monkeypatch):
+    """Ctrl-C after a checkpoint keeps the .partial file; --resume continues it and gives,
+    bit for bit, the file of an uninterrupted run (FMU states are serialized exactly)."""
+    system = load_system("sweep-encoder", ["daq.rate_hz=1000"], duration_s=3.0)
+    whole = simulate(system, out=tmp_path / "whole.h5", checkpoint_s=1.0)
+    calls = {"n": 0}
+    advance = master.FMPyEngine.advance
+
+    def interrupted(self, *args):
+        calls["n"] += 1
+        if calls["n"] == 5:  # chunks are 0.5 s: after the checkpoint at 2 s
+            raise KeyboardInterrupt
+        return advance(self, *args)
+
+    monkeypatch.setattr(master.FMPyEngine, "advance", interrupted)
+    out = tmp_path / "resumed.h5"
+    with pytest.raises(KeyboardInterrupt):
+        simulate(system, out=out, checkpoint_s=1.0)
+    assert (tmp_path / "resumed.h5.partial").exists() and not out.exists()
+    monkeypatch.setattr(master.FMPyEngine, "advance", advance)
+    simulate(system, out=out, checkpoint_s=1.0, resume=True)
+    assert not (tmp_path / "resumed.h5.partial").exists()
+    a, b = read_run(whole.path), read_run(out)
+    for name in a.channels:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+def test_resume_refuses_a_different_run(tmp_path, monkeypatch):
+    system = load_system("sweep-encoder", ["daq.rate_hz=1000"], duration_s=3.0)
+    advance = master.FMPyEngine.advance
+    calls = {"n": 0}
+
+    def interrupted(self, *args):
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise KeyboardInterrupt
+        return advance(self, *args)
+
+    monkeypatch.setattr(master.FMPyEngine, "advance", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        simulate(system, out=tmp_path / "r.h5", checkpoint_s=1.0)
+    monkeypatch.setattr(master.FMPyEngine, "advance", advance)
+    other = load_system("sweep-encoder", ["daq.rate_hz=500"], duration_s=3.0)
+    with pytest.raises(TendonvibError, match="different run"):
+        simulate(other, out=tmp_path / "r.h5", resume=True)

@@ -134,6 +134,32 @@ class FMPyEngine:
                 self._old[i][:] = self._prev[i]
         self.step_index = 0
 
+    def get_state(self) -> dict:
+        """Everything needed to continue the run later: serialized FMU states and coupling values."""
+        fmu_states = []
+        for fmu in self._fmus:
+            state = fmu.getFMUstate()
+            fmu_states.append(bytes(fmu.serializeFMUstate(state)))
+            fmu.freeFMUstate(state)
+        return {
+            "fmus": fmu_states,
+            "prev": [a.copy() for a in self._prev],
+            "old": [a.copy() for a in self._old],
+            "step_index": self.step_index,
+        }
+
+    def set_state(self, state: dict) -> None:
+        """Restore what :meth:`get_state` returned (after :meth:`start`)."""
+        for fmu, blob in zip(self._fmus, state["fmus"], strict=True):
+            fmu_state = fmu.deSerializeFMUstate(blob)
+            fmu.setFMUstate(fmu_state)
+            fmu.freeFMUstate(fmu_state)
+        for dst, src in zip(self._prev, state["prev"], strict=True):
+            dst[:] = src
+        for dst, src in zip(self._old, state["old"], strict=True):
+            dst[:] = src
+        self.step_index = int(state["step_index"])
+
     def close(self) -> None:
         """Free every FMU."""
         for c in self.components:

@@ -331,7 +331,13 @@ class RunResult:
 
 
 def simulate(
-    system: System, out: Path | str | None = None, progress: bool = False, keep: bool | None = None, engine_factory=None
+    system: System,
+    out: Path | str | None = None,
+    progress: bool = False,
+    keep: bool | None = None,
+    engine_factory=None,
+    resume: bool = False,
+    checkpoint_s: float = 10.0,
 ) -> RunResult:
     """Run a system.
 
@@ -346,8 +352,14 @@ def simulate(
     keep : bool, optional
         Keep the channels in memory (default: when there is no ``out`` file).
     engine_factory : callable, optional
-        ``f(plan) -> engine`` with the :class:`~tendonvib.cosim.engine.FMPyEngine` interface;
-        the default is the per-step fmpy engine.
+        ``f(plan, probes) -> engine`` with the :class:`~tendonvib.cosim.engine.FMPyEngine`
+        interface; the default is the per-step fmpy engine.
+    resume : bool
+        Continue an interrupted run of the same system from the last checkpoint in
+        ``out``'s ``.partial`` file (a fresh start if there is none).
+    checkpoint_s : float
+        Simulated seconds between checkpoints of a run written to ``out``. An interrupted
+        run (Ctrl-C) keeps its ``.partial`` file for ``resume``; a failed one leaves nothing.
 
     Returns
     -------
@@ -383,11 +395,13 @@ def simulate(
             "physics_step_s": s.physics_step_s,
             "closed_loop": p.closed_loop,
         }
-        recorder = Recorder(Path(out), p.record_units, attrs)
+        recorder = Recorder(Path(out), p.record_units, attrs, resume=resume)
     kept = {name: [] for name in p.record_units}
     last_command = np.zeros(len(p.dac_channels))
     bar = None
     t_wall = time.perf_counter()
+    start_k = 0
+    checkpoint_every = max(1, int(round(checkpoint_s * s.daq_rate_hz / chunk)))
     try:
         if progress:
             from tqdm.auto import tqdm
@@ -400,7 +414,16 @@ def simulate(
                 bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}<{remaining}]",
             )
         engine.start()
-        for k0 in range(0, n_instants, chunk):
+        if recorder is not None and recorder.checkpoint is not None:
+            state = recorder.checkpoint
+            engine.set_state(state["engine"])
+            for b, blk_state in state["blocks"].items():
+                p.blocks[b].set_state(blk_state)
+            noise_rng.bit_generator.state, adc_rng.bit_generator.state = state["rngs"]
+            last_command, start_k = state["last_command"], state["next_k"]
+            if bar is not None:
+                bar.update(round(start_k / s.daq_rate_hz, 6))
+        for number, k0 in enumerate(range(start_k, n_instants, chunk)):
             k = np.arange(k0, min(k0 + chunk, n_instants))
             grid = daq_grid(s.daq_rate_hz, s.physics_step_s, np.append(k, k[-1] + 1))
             t = grid[:-1] * s.physics_step_s
@@ -453,7 +476,21 @@ def simulate(
                     kept[name].append(block[name])
             if bar is not None:
                 bar.update(round(len(k) / s.daq_rate_hz, 6))
+            if recorder is not None and (number + 1) % checkpoint_every == 0 and k[-1] + 1 < n_instants:
+                recorder.save_checkpoint(
+                    {
+                        "engine": engine.get_state(),
+                        "blocks": {b: blk.state() for b, blk in p.blocks.items()},
+                        "rngs": (noise_rng.bit_generator.state, adc_rng.bit_generator.state),
+                        "last_command": last_command.copy(),
+                        "next_k": int(k[-1] + 1),
+                    }
+                )
         path = recorder.close() if recorder is not None else None
+    except KeyboardInterrupt:
+        if recorder is not None:
+            recorder.abort(keep=True)
+        raise
     except BaseException:
         if recorder is not None:
             recorder.abort()

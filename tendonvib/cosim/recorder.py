@@ -8,7 +8,8 @@ Layout::
 
 Channels stream to disk in blocks (chunked, resizable datasets), so memory stays bounded.
 The file is written as ``<name>.partial`` and renamed when the run completes; a failed run
-removes it.
+removes it. A run with checkpoints that is interrupted keeps its ``.partial`` file, with the
+state of its last checkpoint, so that it can be resumed; nothing else is ever left behind.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import os
+import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -43,10 +45,15 @@ class Recorder:
         Root attributes; dicts and lists are stored as JSON.
     """
 
-    def __init__(self, path: Path | str, units: dict[str, str], attrs: dict):
+    def __init__(self, path: Path | str, units: dict[str, str], attrs: dict, resume: bool = False):
         self.path = Path(path)
         self.partial = partial_path(self.path)
         self.units = dict(units)
+        self.rows = 0
+        self.checkpoint = None
+        if resume and self.partial.is_file():
+            self._reopen(attrs)
+            return
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = h5py.File(self.partial, "w")
         group = self._file.create_group("channels")
@@ -57,7 +64,31 @@ class Recorder:
             self._file.attrs[key] = json.dumps(value) if isinstance(value, dict | list) else value
         self._file.attrs["created_utc"] = _dt.datetime.now(_dt.UTC).isoformat()
         self._file.attrs["complete"] = False
-        self.rows = 0
+
+    def _reopen(self, attrs: dict) -> None:
+        """Open an interrupted run's partial file, check it is the same run, roll back to its checkpoint."""
+        self._file = h5py.File(self.partial, "r+")
+        for key in ("config", "fmu_sha256", "seed"):
+            stored = self._file.attrs.get(key)
+            expected = json.dumps(attrs[key]) if isinstance(attrs[key], dict | list) else attrs[key]
+            if stored != expected:
+                self._file.close()
+                raise TendonvibError(f"{self.partial} is a different run ({key} differs); remove it to start afresh")
+        if "checkpoint" in self._file:
+            blob = self._file["checkpoint"][()]
+            self.checkpoint = pickle.loads(blob.tobytes())
+            self.rows = int(self.checkpoint["rows"])
+        for name in self.units:
+            self._file["channels"][name].resize((self.rows,))
+
+    def save_checkpoint(self, state: dict) -> None:
+        """Store the run's state with the rows written so far, and flush the file."""
+        state = dict(state, rows=self.rows)
+        if "checkpoint" in self._file:
+            del self._file["checkpoint"]
+        self._file.create_dataset("checkpoint", data=np.void(pickle.dumps(state)))
+        self._file.flush()
+        self.checkpoint = state
 
     def append(self, block: dict[str, np.ndarray]) -> None:
         """Append equal-length arrays, one per channel."""
@@ -71,17 +102,20 @@ class Recorder:
 
     def close(self) -> Path:
         """Mark complete, close and rename into place."""
+        if "checkpoint" in self._file:
+            del self._file["checkpoint"]
         self._file.attrs["complete"] = True
         self._file.close()
         os.replace(self.partial, self.path)
         return self.path
 
-    def abort(self) -> None:
-        """Close and delete the partial file."""
+    def abort(self, keep: bool = False) -> None:
+        """Close; delete the partial file unless ``keep`` and a checkpoint exists (a run to resume)."""
         try:
             self._file.close()
         finally:
-            self.partial.unlink(missing_ok=True)
+            if not (keep and self.checkpoint is not None):
+                self.partial.unlink(missing_ok=True)
 
 
 @dataclass
