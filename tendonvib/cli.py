@@ -80,6 +80,53 @@ def _run(args) -> int:
     return 0
 
 
+def _identify(args) -> int:
+    from tendonvib.analysis.identify import identify, write_json
+    from tendonvib.analysis.plots import bode_plot
+
+    result = identify(
+        args.file,
+        args.input,
+        args.output,
+        output_kind=args.output_kind,
+        fs_hz=args.fs,
+        resample=args.resample,
+        nperseg=args.nperseg,
+        overlap=args.overlap,
+        band_hz=tuple(args.band),
+        weight_band_hz=tuple(args.weight_band),
+        weight=args.weight,
+        model_order=tuple(args.order) if args.order else None,
+        delay=args.delay,
+    )
+    report = result.summary()
+    p, se = result.fit.params, result.fit.stderr
+    print(
+        f"{args.file}: {result.output_name} / {result.input_name}, fs = {result.fs_hz:g} Hz, "
+        f"{result.frf.n_segments} segments ({result.frf.n_averages:.1f} equivalent averages)"
+    )
+    for name, value in p.items():
+        print(f"  {name:10s} = {value:+.6g} +- {se[name]:.2g}")
+    if "fn_hz" in report:
+        print(f"  fn         = {report['fn_hz']:.4g} Hz;  K in {result.units}")
+    print(
+        f"  fit residual {report['residual']:.3g} (normalised), mean coherence in band "
+        f"{report['mean_coherence_in_band']:.3f}"
+    )
+    if args.json:
+        write_json(report, args.json)
+    if args.plot:
+        bode_plot(
+            {result.output_name: result.frf},
+            {"Eq. (3) fit": result.fit},
+            unit=result.units,
+            band=tuple(args.band),
+            path=args.plot,
+            title=str(args.file),
+        )
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tendonvib`` console command."""
     parser = argparse.ArgumentParser(prog="tendonvib", description=__doc__)
@@ -106,6 +153,37 @@ def main(argv: list[str] | None = None) -> int:
         "--resume", action="store_true", help="continue an interrupted run of the same system from its last checkpoint"
     )
     p.set_defaults(func=_run)
+    p = sub.add_parser("identify", help="identify the second-order model (Eq. 3) from a recording")
+    p.add_argument("file", help="CSV, MAT or HDF5 recording, or a tendonvib run file")
+    p.add_argument("--input", required=True, help="input column (name or 0-based index), e.g. command_V")
+    p.add_argument("--output", required=True, help="output column, e.g. encoder_mm")
+    p.add_argument(
+        "--output-kind",
+        choices=["displacement", "acceleration"],
+        default="displacement",
+        help="acceleration: double-integrate first (section II-D)",
+    )
+    p.add_argument("--fs", type=float, help="sampling rate, Hz (when the file has no time column)")
+    p.add_argument("--resample", action="store_true", help="interpolate non-uniform time stamps onto a uniform grid")
+    p.add_argument("--nperseg", type=int, default=2**15, help="H1 window length, samples (default 2^15)")
+    p.add_argument("--overlap", type=float, default=0.75, help="H1 window overlap (default 0.75)")
+    p.add_argument(
+        "--band", type=float, nargs=2, default=[1.0, 100.0], metavar=("F0", "F1"), help="fit band, Hz (default 1 100)"
+    )
+    p.add_argument(
+        "--weight-band",
+        type=float,
+        nargs=2,
+        default=[10.0, 100.0],
+        metavar=("F0", "F1"),
+        help="weighted band, Hz (default 10 100)",
+    )
+    p.add_argument("--weight", type=float, default=6.0, help="weight inside the weighted band (default 6)")
+    p.add_argument("--order", type=int, nargs=2, metavar=("NNUM", "NDEN"), help="fit a rational model instead")
+    p.add_argument("--delay", action="store_true", help="also fit a pure delay")
+    p.add_argument("--json", help="write the result as JSON")
+    p.add_argument("--plot", help="draw the Bode figure (PNG, PDF, SVG)")
+    p.set_defaults(func=_identify)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

@@ -1,0 +1,31 @@
+"""Spectrogram ridge and envelope against closed forms."""
+
+import numpy as np
+import pytest
+
+from tendonvib.analysis.timefreq import envelope, spectrogram
+
+FS = 2000.0
+
+
+def test_ridge_follows_a_linear_chirp():
+    """f(t) = 20 + 8 t Hz: the ridge is within 0.5 Hz of f at each window centre."""
+    t = np.arange(int(10 * FS)) / FS
+    x = np.sin(2 * np.pi * (20 * t + 4 * t**2))
+    spec = spectrogram(x, FS, window_s=0.25)
+    ridge = spec.ridge(10, 150)
+    inner = (spec.t_s > 0.5) & (spec.t_s < 9.5)
+    np.testing.assert_allclose(ridge[inner], 20 + 8 * spec.t_s[inner], atol=0.5)
+
+
+def test_envelope_of_an_amplitude_modulated_sine():
+    t = np.arange(int(4 * FS)) / FS
+    a = 1 + 0.3 * np.sin(2 * np.pi * 0.5 * t)
+    env = envelope(a * np.sin(2 * np.pi * 60 * t), FS)
+    inner = (t > 0.5) & (t < 3.5)
+    np.testing.assert_allclose(env[inner], a[inner], atol=0.01)
+
+
+def test_too_long_window_is_refused():
+    with pytest.raises(Exception, match="window"):
+        spectrogram(np.zeros(100), FS, window_s=1.0)
