@@ -72,7 +72,7 @@ def _run(args) -> int:
         raise ConfigError(f"--duration must be positive, got {args.duration} s")
     system = load_system(args.system, args.set, duration_s=args.duration)
     out = args.out or f"{system.name}.h5"
-    result = simulate(system, out=out, progress=not args.quiet, resume=args.resume)
+    result = simulate(system, out=out, progress=not args.quiet, resume=args.resume, engine=args.engine)
     print(
         f"{result.path}: {system.duration_s:g} s at {system.daq_rate_hz:g} Hz, "
         f"{len(result.units)} channels, {result.wall_s:.1f} s wall"

@@ -116,7 +116,7 @@ def test_fmu_with_unsafe_member_paths_is_refused_before_extraction(tmp_path, mem
 
 def test_interrupted_run_leaves_no_file(tmp_path, monkeypatch):
     calls = {"n": 0}
-    advance = master.FMPyEngine.advance
+    advance = master.CEngine.advance
 
     def interrupted(self, *args):
         calls["n"] += 1
@@ -124,7 +124,7 @@ def test_interrupted_run_leaves_no_file(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return advance(self, *args)
 
-    monkeypatch.setattr(master.FMPyEngine, "advance", interrupted)
+    monkeypatch.setattr(master.CEngine, "advance", interrupted)
     with pytest.raises(KeyboardInterrupt):
         simulate(load_system("sweep-encoder", duration_s=2.0), out=tmp_path / "r.h5")
     assert list(tmp_path.iterdir()) == []
@@ -141,20 +141,20 @@ def test_interrupted_run_resumes_to_the_same_result(tmp_path, monkeypatch):
     system = load_system("sweep-encoder", ["daq.rate_hz=1000"], duration_s=3.0)
     whole = simulate(system, out=tmp_path / "whole.h5", checkpoint_s=1.0)
     calls = {"n": 0}
-    advance = master.FMPyEngine.advance
+    advance = master.CEngine.advance
 
     def interrupted(self, *args):
         calls["n"] += 1
-        if calls["n"] == 5:  # chunks are 0.5 s: after the checkpoint at 2 s
+        if calls["n"] == 3:  # chunks are 1 s: after the checkpoint at 2 s
             raise KeyboardInterrupt
         return advance(self, *args)
 
-    monkeypatch.setattr(master.FMPyEngine, "advance", interrupted)
+    monkeypatch.setattr(master.CEngine, "advance", interrupted)
     out = tmp_path / "resumed.h5"
     with pytest.raises(KeyboardInterrupt):
         simulate(system, out=out, checkpoint_s=1.0)
     assert (tmp_path / "resumed.h5.partial").exists() and not out.exists()
-    monkeypatch.setattr(master.FMPyEngine, "advance", advance)
+    monkeypatch.setattr(master.CEngine, "advance", advance)
     simulate(system, out=out, checkpoint_s=1.0, resume=True)
     assert not (tmp_path / "resumed.h5.partial").exists()
     a, b = read_run(whole.path), read_run(out)
@@ -164,19 +164,19 @@ def test_interrupted_run_resumes_to_the_same_result(tmp_path, monkeypatch):
 
 def test_resume_refuses_a_different_run(tmp_path, monkeypatch):
     system = load_system("sweep-encoder", ["daq.rate_hz=1000"], duration_s=3.0)
-    advance = master.FMPyEngine.advance
+    advance = master.CEngine.advance
     calls = {"n": 0}
 
     def interrupted(self, *args):
         calls["n"] += 1
-        if calls["n"] == 4:
+        if calls["n"] == 3:
             raise KeyboardInterrupt
         return advance(self, *args)
 
-    monkeypatch.setattr(master.FMPyEngine, "advance", interrupted)
+    monkeypatch.setattr(master.CEngine, "advance", interrupted)
     with pytest.raises(KeyboardInterrupt):
         simulate(system, out=tmp_path / "r.h5", checkpoint_s=1.0)
-    monkeypatch.setattr(master.FMPyEngine, "advance", advance)
+    monkeypatch.setattr(master.CEngine, "advance", advance)
     other = load_system("sweep-encoder", ["daq.rate_hz=500"], duration_s=3.0)
     with pytest.raises(TendonvibError, match="different run"):
         simulate(other, out=tmp_path / "r.h5", resume=True)

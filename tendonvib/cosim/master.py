@@ -40,6 +40,7 @@ import numpy as np
 import tendonvib
 from tendonvib.cosim import daq
 from tendonvib.cosim.blocks import Block, make_block
+from tendonvib.cosim.compiled import CEngine
 from tendonvib.cosim.engine import FMPyEngine, Link, Terminal, joint_frequency
 from tendonvib.cosim.fmu_component import FMUComponent, FMUError
 from tendonvib.cosim.recorder import Recorder
@@ -49,7 +50,9 @@ from tendonvib.cosim.system import ConfigError, Endpoint, System
 #: w h = 0.40 with an undamped joint (0.53 with the nominal joint damping), at the nominal
 #: mass ratio and at a ratio of 2.8; 0.35 leaves a margin.
 JOINT_STEP_LIMIT = 0.35
-CHUNK_S = 0.5  # simulated seconds per open-loop chunk
+CHUNK_S = 1.0  # simulated seconds per open-loop chunk
+ENGINES = {"compiled": CEngine, "fmpy": FMPyEngine}
+ENGINES = {"compiled": CEngine, "fmpy": FMPyEngine}
 
 
 @dataclass
@@ -335,7 +338,7 @@ def simulate(
     out: Path | str | None = None,
     progress: bool = False,
     keep: bool | None = None,
-    engine_factory=None,
+    engine: str = "compiled",
     resume: bool = False,
     checkpoint_s: float = 10.0,
 ) -> RunResult:
@@ -351,9 +354,10 @@ def simulate(
         Show a progress bar (tqdm; works in notebooks too).
     keep : bool, optional
         Keep the channels in memory (default: when there is no ``out`` file).
-    engine_factory : callable, optional
-        ``f(plan, probes) -> engine`` with the :class:`~tendonvib.cosim.engine.FMPyEngine`
-        interface; the default is the per-step fmpy engine.
+    engine : str
+        ``"compiled"`` (default): blocks of DAQ periods stepped by the C core
+        (:class:`~tendonvib.cosim.compiled.CEngine`); ``"fmpy"``: the per-step path through
+        fmpy's public API (:class:`~tendonvib.cosim.engine.FMPyEngine`). Identical results.
     resume : bool
         Continue an interrupted run of the same system from the last checkpoint in
         ``out``'s ``.partial`` file (a fresh start if there is none).
@@ -373,10 +377,9 @@ def simulate(
         Terminal(fmu_by_name[ep.component], p.fmus[fmu_by_name[ep.component]].port(ep.port, "output").value_reference)
         for ep in p.probes
     ]
-    if engine_factory is None:
-        engine = FMPyEngine(p.fmus, p.links, p.dac_targets, p.noise_targets, probe_terms, s.physics_step_s)
-    else:
-        engine = engine_factory(p, probe_terms)
+    if engine not in ENGINES:
+        raise ConfigError(f"unknown engine {engine!r} (known: {', '.join(ENGINES)})")
+    stepper = ENGINES[engine](p.fmus, p.links, p.dac_targets, p.noise_targets, probe_terms, s.physics_step_s)
     adc_conv = daq.adc(s.adc_bits, s.adc_range_V)
     dac_conv = daq.dac(s.dac_bits, s.dac_range_V)
     seeds = np.random.SeedSequence(s.seed).spawn(2)
@@ -413,10 +416,10 @@ def simulate(
                 leave=False,
                 bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}<{remaining}]",
             )
-        engine.start()
+        stepper.start()
         if recorder is not None and recorder.checkpoint is not None:
             state = recorder.checkpoint
-            engine.set_state(state["engine"])
+            stepper.set_state(state["engine"])
             for b, blk_state in state["blocks"].items():
                 p.blocks[b].set_state(blk_state)
             noise_rng.bit_generator.state, adc_rng.bit_generator.state = state["rngs"]
@@ -439,7 +442,7 @@ def simulate(
             noise = None
             if len(p.noise_targets):
                 noise = noise_rng.standard_normal((int(grid[-1] - grid[0]), len(p.noise_targets))) * p.noise_sigma
-            samples = engine.advance(applied[:, p.dac_target_channel], np.diff(grid), noise)
+            samples = stepper.advance(applied[:, p.dac_target_channel], np.diff(grid), noise)
             probe_values = {ep: samples[:, j] for j, ep in enumerate(p.probes)}
             adc_values = {}
             for ch, ep in p.adc_channels.items():
@@ -479,7 +482,7 @@ def simulate(
             if recorder is not None and (number + 1) % checkpoint_every == 0 and k[-1] + 1 < n_instants:
                 recorder.save_checkpoint(
                     {
-                        "engine": engine.get_state(),
+                        "engine": stepper.get_state(),
                         "blocks": {b: blk.state() for b, blk in p.blocks.items()},
                         "rngs": (noise_rng.bit_generator.state, adc_rng.bit_generator.state),
                         "last_command": last_command.copy(),
@@ -496,7 +499,7 @@ def simulate(
             recorder.abort()
         raise
     finally:
-        engine.close()
+        stepper.close()
         if bar is not None:
             bar.close()
     channels = {name: np.concatenate(parts) if parts else np.zeros(0) for name, parts in kept.items()} if keep else {}

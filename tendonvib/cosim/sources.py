@@ -45,6 +45,7 @@ class Multisine:
     lines: np.ndarray = field(init=False, repr=False)
     phases: np.ndarray = field(init=False, repr=False)
     _scale: float = field(init=False, repr=False)
+    _table: np.ndarray | None = field(init=False, repr=False)
 
     def __post_init__(self):
         if not 0 < self.f_min_hz < self.f_max_hz:
@@ -60,8 +61,16 @@ class Multisine:
             )
         self.lines = k / self.period_s
         self.phases = schroeder_phases(k.size)
-        n = int(round(self.period_s * self.fs_hz))
-        one_period = self._unit(np.arange(n) / self.fs_hz)
+        n = self.period_s * self.fs_hz
+        if abs(n - round(n)) < 1e-9 and np.allclose(k, np.round(k)):
+            # whole lines on an integer number of samples: one period by inverse FFT
+            spectrum = np.zeros(int(round(n)) // 2 + 1, dtype=complex)
+            spectrum[k.astype(int)] = np.exp(1j * self.phases)
+            one_period = np.fft.irfft(spectrum, n=int(round(n))) * (int(round(n)) / 2)
+            self._table = one_period
+        else:
+            one_period = self._unit(np.arange(int(round(n))) / self.fs_hz)
+            self._table = None
         self._scale = self.amplitude / np.max(np.abs(one_period))
 
     def _unit(self, t: np.ndarray) -> np.ndarray:
@@ -74,6 +83,10 @@ class Multisine:
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self._table is not None:
+            index = np.rint(t * self.fs_hz)
+            if np.all(np.abs(t * self.fs_hz - index) < 1e-6):  # on the sampling grid: look up
+                return self._scale * self._table[index.astype(np.int64) % self._table.size]
         return self._scale * self._unit(t)
 
     @property

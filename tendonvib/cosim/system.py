@@ -231,7 +231,10 @@ def parse_system(config: dict) -> System:
 
 
 def set_path(config: dict, assignment: str) -> None:
-    """Apply one ``dotted.path=VALUE`` override in place; VALUE is read as TOML, else as a string."""
+    """Apply one ``dotted.path=VALUE`` override in place; VALUE is read as TOML, else as a string.
+
+    The path follows TOML's dotted keys: ``components.slide.parameters."solver.maxStep"=5e-5``.
+    """
     path, eq, text = assignment.partition("=")
     if not eq or not path.strip():
         raise ConfigError(f"override {assignment!r} is not of the form path=value")
@@ -239,7 +242,14 @@ def set_path(config: dict, assignment: str) -> None:
         value = tomllib.loads(f"v = {text.strip()}")["v"]
     except tomllib.TOMLDecodeError:
         value = text.strip()
-    keys = [k.strip() for k in path.split(".")]
+    try:  # parse the dotted path as TOML does, so that quoted keys ("solver.maxStep") work
+        tree = tomllib.loads(f"{path.strip()} = 0")
+    except tomllib.TOMLDecodeError:
+        raise ConfigError(f"override {assignment!r}: {path.strip()!r} is not a dotted key path") from None
+    keys = []
+    while isinstance(tree, dict):
+        ((key, tree),) = tree.items()
+        keys.append(key)
     node = config
     for key in keys[:-1]:
         node = node.setdefault(key, {})

@@ -25,6 +25,7 @@ from importlib.metadata import version
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 import tendonvib
 from tendonvib.errors import ModelicaExportError
@@ -40,9 +41,23 @@ MODELS = (
     "Vibrator.VibratorWithEncoder",
 )
 
-#: Default ``solver.maxStep`` (s): the RK4 substep inside ``fmi2DoStep``. 10 us keeps RK4's
-#: error far below 1e-6 for the fastest mode (2 kHz current loop: w h = 0.13).
-DEFAULT_MAX_STEP = 1e-5
+#: Largest default ``solver.maxStep`` (s), the RK4 substep inside ``fmi2DoStep`` of a nonlinear
+#: model (linear models step by exact ZOH discretisation and ignore it). The default is
+#: ``min(MAX_STEP_CAP, RK4_LAMBDA_H / rho(A))`` with rho(A) the spectral radius of the model
+#: linearised at its start values: |lambda| h <= 0.2 keeps RK4's relative error per step on the
+#: fastest mode below 0.2^5 / 120 = 3e-6. EncoderSlide: 50 us; VibratorWithEncoder: 16 us.
+MAX_STEP_CAP = 5e-5
+RK4_LAMBDA_H = 0.2
+
+
+def default_max_step(ode) -> float:
+    """Default ``solver.maxStep`` of a model, s (see :data:`MAX_STEP_CAP`)."""
+    if not ode.states:
+        return MAX_STEP_CAP
+    A = ode.linearize()[0]
+    rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+    return MAX_STEP_CAP if rho == 0 else min(MAX_STEP_CAP, RK4_LAMBDA_H / rho)
+
 
 _SHIM = Path(__file__).resolve().parent / "shim" / "fmi2_shim.c"
 _EXPORTER_FILES = (
@@ -110,13 +125,14 @@ def _config_header(ode, guid: str, max_step: float) -> str:
         f"#define NX {len(ode.states)}\n#define NU {len(ode.inputs)}\n"
         f"#define NY {len(ode.outputs)}\n#define NP {len(ode.parameters)}\n"
         f"#define MAX_STEP_START {max_step!r}\n"
+        f"#define MODEL_LINEAR {1 if ode.is_linear else 0}\n"
         f"static const double P_START[] = {array([p.start for p in ode.parameters])};\n"
         f"static const double X_START[] = {array([x.start for x in ode.states])};\n"
     )
 
 
 def export_fmu(
-    model_name: str, output: Path | str, sources: Path | str | None = None, max_step: float = DEFAULT_MAX_STEP
+    model_name: str, output: Path | str, sources: Path | str | None = None, max_step: float | None = None
 ) -> Path:
     """Export one Modelica model as an FMI 2.0 FMU (Model Exchange and Co-Simulation).
 
@@ -128,8 +144,9 @@ def export_fmu(
         Where to write the ``.fmu``. It appears only when complete.
     sources : path, optional
         Folder of ``.mo`` files; default tendonvib's own ``models`` folder.
-    max_step : float
-        Default of the FMU's ``solver.maxStep`` parameter, in s.
+    max_step : float, optional
+        Default of the FMU's ``solver.maxStep`` parameter, s; by default
+        :func:`default_max_step`.
 
     Raises
     ------
@@ -140,6 +157,8 @@ def export_fmu(
     digest = source_hash(model_name, sources)
     flat = modelica.flatten(model_name, sources)
     ode = ode_module.reduce_to_ode(flat)
+    if max_step is None:
+        max_step = default_max_step(ode)
     ident = description.model_identifier(model_name)
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"tendonvib:{model_name}:{digest}")) + "}"
     tool = f"tendonvib {tendonvib.__version__} (pymoca {version('pymoca')}, CasADi {ca.__version__})"
@@ -149,6 +168,8 @@ def export_fmu(
         cg = ca.CodeGenerator("model_functions.c", {"with_header": False, "with_export": False})
         cg.add(ode.f)
         cg.add(ode.g)
+        if ode.is_linear:
+            cg.add(ode.abc)
         cg.generate(str(work) + os.sep)
         shutil.copy(_SHIM, work / "fmi2_shim.c")
         (work / "model_config.h").write_text(_config_header(ode, guid, max_step))

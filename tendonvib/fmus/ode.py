@@ -45,6 +45,12 @@ class ExplicitODE:
     g: ca.Function
     description: str = ""
     derivatives: list[Variable] = field(default_factory=list)
+    abc: ca.Function | None = None
+
+    @property
+    def is_linear(self) -> bool:
+        """True for ``xdot = A(p) x + B(p) u + c(p)``: the FMU then steps by exact ZOH discretisation."""
+        return self.abc is not None
 
     def linearize(self, parameters: dict[str, float] | None = None):
         """State-space matrices ``(A, B, C, D)`` at x = 0, u = 0 (exact for a linear model)."""
@@ -193,6 +199,19 @@ def reduce_to_ode(flat: FlatModel) -> ExplicitODE:
     f = ca.Function("tv_f", [X, U, P, T], [xdot], ["x", "u", "p", "t"], ["xdot"])
     g = ca.Function("tv_g", [X, U, P, T], [y], ["x", "u", "p", "t"], ["y"])
 
+    abc = None
+    xu = ca.vertcat(X, U)
+    jac_xu = ca.jacobian(xdot, xu)
+    if nx > 0 and not ca.depends_on(jac_xu, ca.vertcat(xu, T)) and not ca.depends_on(xdot, T):
+        c = ca.substitute(xdot, xu, ca.DM.zeros(xu.shape))
+        abc = ca.Function(
+            "tv_abc",
+            [P],
+            [ca.densify(jac_xu[:, :nx]), ca.densify(jac_xu[:, nx:]), ca.densify(c)],
+            ["p"],
+            ["A", "B", "c"],
+        )
+
     md = flat.metadata
     states = [_variable(v.symbol.name(), md, _numeric(v.start) or 0.0) for v in m.states]
     ode = ExplicitODE(
@@ -212,6 +231,7 @@ def reduce_to_ode(flat: FlatModel) -> ExplicitODE:
         f=f,
         g=g,
         description=flat.description,
+        abc=abc,
     )
     probe = f(np.zeros(nx), np.zeros(nu), ode.parameter_vector(), 0.0)
     if not np.all(np.isfinite(np.array(probe, dtype=float))):
