@@ -127,6 +127,20 @@ def _identify(args) -> int:
     return 0
 
 
+def _bench(args) -> int:
+    from tendonvib.bench import format_table, run_benchmark, write_json
+
+    if not args.duration > 0 or not args.peer_duration > 0 or args.repeats < 1:
+        from tendonvib.cosim.system import ConfigError
+
+        raise ConfigError("--duration and --peer-duration must be positive and --repeats at least 1")
+    result = run_benchmark(args.duration, args.peer_duration, args.repeats, args.memory or None)
+    print(format_table(result))
+    if args.json:
+        write_json(result, args.json)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tendonvib`` console command."""
     parser = argparse.ArgumentParser(prog="tendonvib", description=__doc__)
@@ -184,6 +198,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", help="write the result as JSON")
     p.add_argument("--plot", help="draw the Bode figure (PNG, PDF, SVG)")
     p.set_defaults(func=_identify)
+    p = sub.add_parser("bench", help="time the project's path against fmpy, libcosim and a pure-C loop")
+    p.add_argument("--duration", type=float, default=60.0, help="simulated seconds of the full experiment (60)")
+    p.add_argument("--peer-duration", type=float, default=5.0, help="simulated seconds for the slow peers (5)")
+    p.add_argument("--repeats", type=int, default=3, help="repetitions of each route (3)")
+    p.add_argument(
+        "--memory",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="also measure the peak memory of an S-second run streamed to disk (e.g. 1200)",
+    )
+    p.add_argument("--json", help="write the table as JSON")
+    p.set_defaults(func=_bench)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

@@ -1,7 +1,7 @@
 """The compiled path: :class:`CEngine` hands whole blocks of DAQ periods to a small C core
 (``core/stepper.c``) that calls the FMUs' own fmi2 functions, with no Python in the loop.
 
-The core is compiled with the same gcc as the FMUs on first use and cached by the hash of its
+``tv_floor`` in the same core is the speed benchmark's floor. The core is compiled with the same gcc as the FMUs on first use and cached by the hash of its
 source (``$TENDONVIB_CACHE/core``). It implements :class:`~tendonvib.cosim.engine.FMPyEngine`'s
 coupling scheme operation for operation; the two engines give identical numbers (tested to
 1e-12).
@@ -192,3 +192,23 @@ class CEngine(FMPyEngine):
                 f"FMU {name!r} failed at t = {self.step_index * self.h:.6g} s (fmi2 status {status.value})"
             )
         return samples
+
+    def floor_loop(self, n_steps: int, command: float = 1.0) -> None:
+        """The speed benchmark's floor: a bare C loop over the same FMUs and connections
+        (Jacobi copies, constant command, nothing sampled). Advances the FMUs ``n_steps``."""
+        prev = self._buffers[0]
+        rc = _lib().tv_floor(
+            ctypes.c_int(len(self._units)),
+            self._units,
+            ctypes.c_int(len(self.links)),
+            self._links,
+            ctypes.c_int(len(self.dac_targets)),
+            self._dac,
+            ctypes.c_double(command),
+            _ptr(prev, ctypes.c_double),
+            _ptr(self._inputs, ctypes.c_double),
+            ctypes.c_longlong(n_steps),
+            ctypes.c_double(self.h),
+        )
+        if rc:
+            raise TendonvibError(f"FMU {self.components[rc - 1].name!r} failed in the floor loop")

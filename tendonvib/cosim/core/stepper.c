@@ -102,3 +102,26 @@ int tv_advance(int n_units, const TvUnit* units, int n_links, const TvLink* link
     }
     return 0;
 }
+
+/*
+ * The floor of the speed benchmark: the plainest C loop over the same FMUs and connections,
+ * with no DAQ, no coupling refinements (inputs copied from the last outputs, Jacobi) and a
+ * constant command. Returns 0, or 1 + the index of a failed FMU.
+ */
+int tv_floor(int n_units, const TvUnit* units, int n_links, const TvLink* links, int n_dac, const TvTerm* dac,
+             double command, double* prev, double* in, long long n_steps, double h) {
+    long long s;
+    int i, k;
+    for (k = 0; k < n_dac; k++) in[dac[k].pos] = command;
+    for (s = 0; s < n_steps; s++) {
+        double t = (double)s * h;
+        for (k = 0; k < n_links; k++) in[links[k].dst_pos] = prev[links[k].src_pos];
+        for (i = 0; i < n_units; i++) {
+            const TvUnit* u = &units[i];
+            if (u->n_in && u->set_real(u->comp, u->in_vr, (size_t)u->n_in, in + u->in_offset) > 1) return 1 + i;
+            if (u->do_step(u->comp, t, h, 1) > 1) return 1 + i;
+            if (u->n_out && u->get_real(u->comp, u->out_vr, (size_t)u->n_out, prev + u->out_offset) > 1) return 1 + i;
+        }
+    }
+    return 0;
+}
