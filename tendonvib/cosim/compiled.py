@@ -1,8 +1,9 @@
 """The compiled path: :class:`CEngine` hands whole blocks of DAQ periods to a small C core
 (``core/stepper.c``) that calls the FMUs' own fmi2 functions, with no Python in the loop.
 
-``tv_floor`` in the same core is the speed benchmark's floor. The core is compiled with the same gcc as the FMUs on first use and cached by the hash of its
-source (``$TENDONVIB_CACHE/core``). It implements :class:`~tendonvib.cosim.engine.FMPyEngine`'s
+``tv_floor`` in the same core is the speed benchmark's floor. The core is compiled with the
+same gcc as the FMUs on first use and cached by the hash of its source
+(``$TENDONVIB_CACHE/core``). It implements :class:`~tendonvib.cosim.engine.FMPyEngine`'s
 coupling scheme operation for operation; the two engines give identical numbers (tested to
 1e-12).
 """
