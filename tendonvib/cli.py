@@ -6,11 +6,7 @@ import argparse
 import sys
 
 from tendonvib.errors import TendonvibError
-
-#: Per-setup amplifier gains (A/V), see README "Calibration": the encoder-attached setup
-#: (Table II) and the detached one (Eq. 4) differ by a factor 10.7 in static gain.
-KA_ATTACHED = -0.13483
-KA_DETACHED = -0.012570
+from tendonvib.reproduction.paper import KA_ATTACHED, KA_DETACHED
 
 
 def _build_fmus(args) -> int:
@@ -141,6 +137,13 @@ def _bench(args) -> int:
     return 0
 
 
+def _reproduce(args) -> int:
+    from tendonvib.reproduction import reproduce
+
+    reproduce(args.out, quick=args.quick)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tendonvib`` console command."""
     parser = argparse.ArgumentParser(prog="tendonvib", description=__doc__)
@@ -211,6 +214,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--json", help="write the table as JSON")
     p.set_defaults(func=_bench)
+    p = sub.add_parser("reproduce", help="run the paper's section III and write DIR/report.html and report.md")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--quick", action="store_true", help="shorter signals, same experiments (tests, CI)")
+    p.set_defaults(func=_reproduce)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

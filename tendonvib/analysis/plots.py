@@ -16,7 +16,8 @@ from tendonvib.analysis.frf import FRF
 from tendonvib.analysis.timefreq import Spectrogram
 
 
-def _figure(nrows: int, height: float):
+def new_figure(nrows: int, height: float, sharex: bool = True):
+    """A column of ``nrows`` axes, 7 inches wide (Agg backend when there is no display)."""
     import matplotlib
 
     if not os.environ.get("DISPLAY") and matplotlib.get_backend().lower() not in (
@@ -26,7 +27,7 @@ def _figure(nrows: int, height: float):
         matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    return plt.subplots(nrows, 1, figsize=(7.0, height), sharex=True, constrained_layout=True)
+    return plt.subplots(nrows, 1, figsize=(7.0, height), sharex=sharex, constrained_layout=True)
 
 
 def save_figure(fig, path: Path | str, dpi: int = 110) -> Path:
@@ -51,7 +52,7 @@ def bode_plot(
     title: str = "",
 ):
     """Magnitude, phase and coherence of FRF estimates, with fitted models as lines (Fig. 3, 4)."""
-    fig, (ax_m, ax_p, ax_c) = _figure(3, 7.0)
+    fig, (ax_m, ax_p, ax_c) = new_figure(3, 7.0)
     for label, frf in frfs.items():
         e = frf.band(*band)
         line = ax_m.loglog(e.f_hz, np.abs(e.H), ".", ms=3, label=f"{label} (H1)")[0]
@@ -86,9 +87,8 @@ def time_traces(
     title: str = "",
 ):
     """Time traces on one axis, optionally with a zoomed second panel over ``inset`` seconds (Fig. 2)."""
-    fig, axes = _figure(2 if inset else 1, 5.5 if inset else 3.2)
+    fig, axes = new_figure(2 if inset else 1, 5.5 if inset else 3.2, sharex=False)
     axes = np.atleast_1d(axes)
-    fig.get_layout_engine().set(h_pad=0.1)
     for label, x in traces.items():
         axes[0].plot(t_s, x, lw=0.6, label=label)
         if inset:
@@ -100,7 +100,6 @@ def time_traces(
     axes[0].legend(fontsize=7, loc="upper right")
     axes[-1].set_xlabel("time (s)")
     if inset:
-        axes[1].sharex(None)
         axes[1].set_xlim(*inset)
         axes[1].set_title(f"{inset[0]}-{inset[1]} s", fontsize=8)
     if title:
@@ -119,7 +118,7 @@ def spectrogram_plot(
     title: str = "",
 ):
     """Spectrogram in dB with the desired frequency profile overlaid (Fig. 5(b))."""
-    fig, ax = _figure(1, 3.6)
+    fig, ax = new_figure(1, 3.6)
     m = spec.f_hz <= f_max_hz
     power_db = 10 * np.log10(np.maximum(spec.power[m], 1e-30))
     mesh = ax.pcolormesh(

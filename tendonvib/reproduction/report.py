@@ -1,0 +1,83 @@
+"""Write the reproduction report as Markdown and HTML from one list of blocks."""
+
+from __future__ import annotations
+
+import html
+import os
+from pathlib import Path
+
+
+class Report:
+    """Blocks: headings, paragraphs, tables and images, rendered to both formats."""
+
+    def __init__(self, title: str):
+        self.title = title
+        self.blocks: list[tuple] = []
+
+    def h2(self, text: str) -> None:
+        self.blocks.append(("h2", text))
+
+    def p(self, text: str) -> None:
+        self.blocks.append(("p", text))
+
+    def table(self, header: list[str], rows: list[list]) -> None:
+        self.blocks.append(("table", header, [[_fmt(c) for c in r] for r in rows]))
+
+    def img(self, path: Path, caption: str) -> None:
+        self.blocks.append(("img", Path(path).name, caption))
+
+    def markdown(self) -> str:
+        out = [f"# {self.title}", ""]
+        for b in self.blocks:
+            if b[0] == "h2":
+                out += [f"## {b[1]}", ""]
+            elif b[0] == "p":
+                out += [b[1], ""]
+            elif b[0] == "table":
+                out += ["| " + " | ".join(b[1]) + " |", "|" + "---|" * len(b[1])]
+                out += ["| " + " | ".join(r) + " |" for r in b[2]]
+                out.append("")
+            elif b[0] == "img":
+                out += [f"![{b[2]}]({b[1]})", "", f"*{b[2]}*", ""]
+        return "\n".join(out)
+
+    def html(self) -> str:
+        e = html.escape
+        out = [
+            f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{e(self.title)}</title>",
+            "<style>body{font-family:sans-serif;max-width:900px;margin:2em auto;line-height:1.4}"
+            "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:3px 8px;"
+            "text-align:right}img{max-width:100%}figcaption{font-style:italic;font-size:90%}</style>"
+            "</head><body>",
+            f"<h1>{e(self.title)}</h1>",
+        ]
+        for b in self.blocks:
+            if b[0] == "h2":
+                out.append(f"<h2>{e(b[1])}</h2>")
+            elif b[0] == "p":
+                out.append(f"<p>{e(b[1])}</p>")
+            elif b[0] == "table":
+                out.append("<table><tr>" + "".join(f"<th>{e(h)}</th>" for h in b[1]) + "</tr>")
+                out += ["<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in b[2]]
+                out.append("</table>")
+            elif b[0] == "img":
+                out.append(f"<figure><img src='{e(b[1])}' alt='{e(b[2])}'><figcaption>{e(b[2])}</figcaption></figure>")
+        out.append("</body></html>")
+        return "\n".join(out)
+
+    def write(self, folder: Path) -> tuple[Path, Path]:
+        """Write report.md and report.html atomically into ``folder``."""
+        paths = []
+        for name, text in (("report.md", self.markdown()), ("report.html", self.html())):
+            target = Path(folder) / name
+            tmp = target.with_name(f".{name}.partial")
+            tmp.write_text(text, encoding="utf-8")
+            os.replace(tmp, target)
+            paths.append(target)
+        return paths[0], paths[1]
+
+
+def _fmt(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
