@@ -11,3 +11,10 @@ try:
     __version__ = version("tendonvib")
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
+
+
+def sweep(*args, **kwargs):
+    """Run a parameter sweep on Dask; see :func:`tendonvib.sweeps.runner.sweep`."""
+    from tendonvib.sweeps.runner import sweep as _sweep
+
+    return _sweep(*args, **kwargs)

@@ -22,7 +22,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
@@ -135,18 +134,18 @@ def _time_libcosim(duration_s: float) -> float:
 
 
 def peak_rss_mb(duration_s: float) -> float:
-    """Peak resident memory (MB) of a separate process that streams a ``duration_s`` run to disk."""
+    """Peak resident memory (MB) of a separate process that streams a ``duration_s`` run to
+    disk, as that process reports it (its own ``ru_maxrss``)."""
     code = (
-        "import sys, tempfile, pathlib\n"
+        "import resource, tempfile, pathlib\n"
         "from tendonvib.cosim.master import simulate\n"
         "from tendonvib.cosim.system import load_system\n"
         "with tempfile.TemporaryDirectory() as d:\n"
         f"    simulate(load_system({SYSTEM!r}, duration_s={duration_s!r}), out=pathlib.Path(d) / 'r.h5')\n"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
     )
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    subprocess.run([sys.executable, "-c", code], check=True)
-    after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return max(before, after) / 1024.0
+    proc = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+    return int(proc.stdout.split()[-1]) / 1024.0
 
 
 def run_benchmark(
@@ -155,6 +154,7 @@ def run_benchmark(
     repeats: int = 3,
     memory_duration_s: float | None = None,
     progress=print,
+    scaling: bool = False,
 ) -> dict:
     """Run every route ``repeats`` times; returns the table as a dict (also what ``--json`` writes)."""
     step = load_system(SYSTEM).physics_step_s
@@ -200,9 +200,52 @@ def run_benchmark(
         "machine": machine(),
         "when_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
+    if scaling:
+        result["sweep_scaling"] = sweep_scaling(progress=progress)
     if memory_duration_s:
         result["memory"] = {"duration_s": memory_duration_s, "peak_rss_mb": peak_rss_mb(memory_duration_s)}
     return result
+
+
+def _warm_up() -> None:
+    import numpy as np
+
+    from tendonvib.analysis.fit import fit_second_order
+
+    f = np.linspace(1.0, 100.0, 50)
+    s = 2j * np.pi * f
+    fit_second_order((f, 1.0 / (s**2 + 20 * s + 4000)))
+
+
+def sweep_scaling(name: str = "encoder-mass", workers: tuple[int, ...] = (1, 2), progress=print) -> dict:
+    """Wall time of a ready sweep on LocalClusters of 1 and 2 worker processes. Cluster start-up
+    and each worker's one-time warm-up (imports, loading IPOPT) are excluded: the clock runs
+    around :func:`tendonvib.sweeps.sweep` only."""
+    from distributed import Client, LocalCluster
+
+    from tendonvib.sweeps import load_sweep, sweep
+
+    spec = load_sweep(name)
+    walls = {}
+    for n in workers:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+        try:
+            client.run(_warm_up)  # imports, CasADi/IPOPT loading: once per worker process, not per point
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                sweep(spec, tmp, client=client, progress=False)
+                walls[n] = time.perf_counter() - t0
+        finally:
+            client.close()
+            cluster.close()
+        progress(f"  sweep {name} on {n} worker(s): {walls[n]:.2f} s")
+    return {
+        "sweep": name,
+        "points": len(spec.points()),
+        "wall_s": {str(k): v for k, v in walls.items()},
+        "speedup_2_over_1": walls[workers[0]] / walls[workers[-1]],
+    }
 
 
 def format_table(result: dict) -> str:
@@ -225,6 +268,12 @@ def format_table(result: dict) -> str:
         f"Real-time factor of the full experiment: {result['real_time_factor']:.0f}x. "
         f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}; {result['when_utc']}."
     )
+    if "sweep_scaling" in result:
+        sc = result["sweep_scaling"]
+        lines.append(
+            f"Sweep {sc['sweep']} ({sc['points']} points): {sc['wall_s']['1']:.2f} s on 1 worker, "
+            f"{sc['wall_s']['2']:.2f} s on 2: speed-up {sc['speedup_2_over_1']:.2f}x."
+        )
     if "memory" in result:
         lines.append(
             f"Peak resident memory of a {result['memory']['duration_s']:g}-s run streamed to disk: "

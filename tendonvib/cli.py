@@ -130,7 +130,9 @@ def _bench(args) -> int:
         from tendonvib.cosim.system import ConfigError
 
         raise ConfigError("--duration and --peer-duration must be positive and --repeats at least 1")
-    result = run_benchmark(args.duration, args.peer_duration, args.repeats, args.memory or None)
+    result = run_benchmark(
+        args.duration, args.peer_duration, args.repeats, args.memory or None, scaling=args.sweep_scaling
+    )
     print(format_table(result))
     if args.json:
         write_json(result, args.json)
@@ -141,6 +143,29 @@ def _reproduce(args) -> int:
     from tendonvib.reproduction import reproduce
 
     reproduce(args.out, quick=args.quick)
+    return 0
+
+
+def _sweep(args) -> int:
+    from tendonvib.sweeps import ready_sweeps, sweep
+
+    if args.list:
+        for name in ready_sweeps():
+            print(name)
+        return 0
+    if not args.sweep:
+        from tendonvib.cosim.system import ConfigError
+
+        raise ConfigError("give a sweep (a TOML file or a ready sweep's name; see --list)")
+    ds = sweep(
+        args.sweep,
+        args.out or f"sweep-{args.sweep}".replace("/", "_"),
+        workers=args.workers,
+        scheduler=args.scheduler,
+        save_runs=args.save_runs,
+        progress=not args.quiet,
+    )
+    print(ds)
     return 0
 
 
@@ -212,12 +237,24 @@ def main(argv: list[str] | None = None) -> int:
         metavar="S",
         help="also measure the peak memory of an S-second run streamed to disk (e.g. 1200)",
     )
+    p.add_argument(
+        "--sweep-scaling", action="store_true", help="also time the 16-point encoder-mass sweep on 1 and 2 Dask workers"
+    )
     p.add_argument("--json", help="write the table as JSON")
     p.set_defaults(func=_bench)
     p = sub.add_parser("reproduce", help="run the paper's section III and write DIR/report.html and report.md")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quick", action="store_true", help="shorter signals, same experiments (tests, CI)")
     p.set_defaults(func=_reproduce)
+    p = sub.add_parser("sweep", help="run a parameter sweep on Dask (LocalCluster of processes by default)")
+    p.add_argument("sweep", nargs="?", help="sweep TOML file, or the name of a ready sweep")
+    p.add_argument("--out", help="output folder (default: sweep-<name>)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes of the LocalCluster (2)")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler instead")
+    p.add_argument("--save-runs", action="store_true", help="keep each point's HDF5 run file")
+    p.add_argument("--list", action="store_true", help="list the ready sweeps")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_sweep)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

@@ -56,3 +56,17 @@ def test_profile_phase_is_exact_for_a_ramp():
     cycles = np.array([0.0, 20 * 5 + 0.5 * 8 * 25, 20 * 10 + 0.5 * 8 * 100, 600 + 200])
     np.testing.assert_allclose(p.phase(t) / (2 * np.pi), cycles)
     np.testing.assert_allclose(ProfileSine(p, 2.0)(t), 2.0 * np.sin(2 * np.pi * cycles), atol=1e-9)
+
+
+def test_feedforward_inverts_the_model_along_the_profile():
+    """u = X / |G(j 2 pi f)| sin(phi - angle G): through G the displacement is X sin(phi) (quasi-static)."""
+    import control
+
+    from tendonvib.cosim.feedforward import Feedforward
+
+    G = control.tf([-0.6789e-3 * 80.09**2], [1, 2 * 0.2499 * 80.09, 80.09**2])
+    ff = Feedforward(G, FrequencyProfile([0.0, 1.0], [40.0, 40.0]), amplitude_m=1e-3, compensate_phase=True)
+    t = np.arange(2000) / 20000.0
+    g = complex(np.squeeze(G(2j * np.pi * 40.0)))
+    expected = 1e-3 / abs(g) * np.sin(2 * np.pi * 40.0 * t - np.angle(g))
+    np.testing.assert_allclose(ff(t), expected, rtol=0, atol=1e-12 * np.max(np.abs(expected)))

@@ -103,9 +103,15 @@ def _profile(options: dict) -> FrequencyProfile:
 def _feedforward(fs_hz: float, options: dict) -> Block:
     model = options.pop("model", None)
     if not isinstance(model, dict):
-        raise TendonvibError("feedforward needs a 'model' table with K_m_per_V, zeta and wn_rad_s")
+        raise TendonvibError(
+            "feedforward needs a 'model' table: K_m_per_V, zeta and wn_rad_s (Eq. 3), "
+            "or num and den (a transfer function in m/V, descending powers of s)"
+        )
     try:
-        G = second_order_model(float(model["K_m_per_V"]), float(model["zeta"]), float(model["wn_rad_s"]))
+        if "num" in model:
+            G = control.tf([float(c) for c in model["num"]], [float(c) for c in model["den"]])
+        else:
+            G = second_order_model(float(model["K_m_per_V"]), float(model["zeta"]), float(model["wn_rad_s"]))
     except KeyError as exc:
         raise TendonvibError(f"feedforward model lacks {exc.args[0]!r}") from None
     profile = _profile(options)

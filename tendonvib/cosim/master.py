@@ -125,31 +125,26 @@ def plan(system: System) -> Plan:
             f"{', '.join([*index, *blocks, 'dac', 'adc', 'encoder'])})"
         )
 
-    def out_unit(ep: Endpoint) -> str:
+    def port_unit(ep: Endpoint, causality: str) -> str:
+        """Unit of an endpoint used as an 'input' or an 'output'; unknown ports are errors."""
         k = kind(ep)
         if k == "fmu":
-            return fmus[index[ep.component]].port(ep.port, "output").unit
+            return fmus[index[ep.component]].port(ep.port, causality).unit
         if k == "block":
-            if ep.port not in blocks[ep.component].outputs:
+            ports = blocks[ep.component].inputs if causality == "input" else blocks[ep.component].outputs
+            if ep.port not in ports:
                 raise ConfigError(
-                    f"block {ep.component!r} has no output {ep.port!r} "
-                    f"(outputs: {', '.join(blocks[ep.component].outputs)})"
+                    f"block {ep.component!r} has no {causality} {ep.port!r} "
+                    f"({causality}s: {', '.join(ports) or 'none'})"
                 )
-            return blocks[ep.component].outputs[ep.port]
+            return ports[ep.port]
         return "m" if k == "encoder" else "V"
 
+    def out_unit(ep: Endpoint) -> str:
+        return port_unit(ep, "output")
+
     def in_unit(ep: Endpoint) -> str:
-        k = kind(ep)
-        if k == "fmu":
-            return fmus[index[ep.component]].port(ep.port, "input").unit
-        if k == "block":
-            if ep.port not in blocks[ep.component].inputs:
-                raise ConfigError(
-                    f"block {ep.component!r} has no input {ep.port!r} "
-                    f"(inputs: {', '.join(blocks[ep.component].inputs) or 'none'})"
-                )
-            return blocks[ep.component].inputs[ep.port]
-        return "m" if k == "encoder" else "V"
+        return port_unit(ep, "input")
 
     links, dac_driver, dac_targets, dac_target_channel = [], {}, [], []
     adc_channels, encoder_channels = {}, {}

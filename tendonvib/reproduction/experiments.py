@@ -102,14 +102,6 @@ def _fit_row(u, y, fs):
     )
 
 
-def _bandwidth_hz(fit) -> float:
-    """-3 dB bandwidth of a fitted low-pass model, Hz: first frequency where |G| < |G(0)| / sqrt(2)."""
-    f = np.linspace(0.01, 500.0, 200000)
-    g = np.abs(fit.response(f))
-    below = np.flatnonzero(g < g[0] / np.sqrt(2))
-    return float(f[below[0]]) if below.size else float("nan")
-
-
 def identification(quick: bool = False) -> tuple[dict, dict, dict]:
     """Table II and Fig. 3 (attached), Fig. 4 and Eq. (4) (detached): H1 + Eq. (3) fits."""
     duration = 12.0 if quick else 60.0
@@ -185,34 +177,32 @@ def feedforward(detached: dict, quick: bool = False) -> tuple[dict, dict]:
     return out, {"run": run, "spec": spec, "times": times}
 
 
-def encoder_mass(quick: bool = False, masses_rel=None) -> dict:
-    """Resonance, damping and -3 dB bandwidth vs encoder mass (0 = detached) from fits to the
-    simulated FRF of the true cone displacement, amplifier at the Table II setting."""
-    masses_rel = np.linspace(0.0, 2.0, 9) if masses_rel is None else np.asarray(masses_rel)
+def encoder_mass(out_dir, quick: bool = False, workers: int = 2) -> dict:
+    """Resonance, damping and -3 dB bandwidth vs encoder mass (0 = detached), 0 to 2x the
+    nominal in 9 steps, from fits to the simulated FRF of the true cone displacement, run as a
+    Dask sweep (the ready ``encoder-mass`` sweep on 9 points) in ``out_dir/sweep-encoder-mass``."""
+    from tendonvib.sweeps import sweep
+    from tendonvib.sweeps.spec import load_sweep
+
     duration = 6.0 if quick else 20.0
+    spec = load_sweep("encoder-mass").config | {"duration_s": duration}
+    spec["parameters"] = [
+        {"name": "encoder_mass_kg", "path": "encoder_mass_kg", "values": list(np.linspace(0.0, 2 * M_SLIDE, 9))}
+    ]
+    ds = sweep(spec, out_dir / "sweep-encoder-mass", workers=workers, progress=False)
     rows = []
-    for rel in masses_rel:
-        if rel == 0:
-            system = load_system(
-                "multisine-detached", [f"components.speaker.parameters.Ka={paper.KA_ATTACHED}"], duration_s=duration
-            )
-        else:
-            system = load_system(
-                "multisine-encoder", [f"components.slide.parameters.m_slide={rel * M_SLIDE}"], duration_s=duration
-            )
-        run = simulate(system)
-        _, fit, row = _fit_row(run["command_V"], run["cone_mm"], 20000.0)
+    for i, m in enumerate(ds["encoder_mass_kg"].values):
         rows.append(
             {
-                "mass_kg": float(rel * M_SLIDE),
-                "mass_rel": float(rel),
-                "resonance_hz": _peak_hz(fit),
-                "fn_hz": row["wn_rad_s"] / (2 * np.pi),
-                "zeta": row["zeta"],
-                "bandwidth_hz": _bandwidth_hz(fit),
+                "mass_kg": float(m),
+                "mass_rel": float(m / M_SLIDE),
+                "resonance_hz": float(ds["resonance_hz"][i]),
+                "zeta": float(ds["zeta"][i]),
+                "bandwidth_hz": float(ds["bandwidth_hz"][i]),
+                "error": str(ds["error"].values[i]),
             }
         )
-    return {"rows": rows, "multisine_s": duration}
+    return {"rows": rows, "multisine_s": duration, "engine": f"Dask LocalCluster, {workers} worker processes"}
 
 
 def small_displacement(quick: bool = False) -> dict:
