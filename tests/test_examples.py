@@ -1,0 +1,24 @@
+"""The examples run (short versions) and give physically sensible results."""
+
+import pytest
+
+from tendonvib.examples.closed_loop import closed_loop
+from tendonvib.examples.feedforward_tracking import feedforward_tracking
+from tendonvib.examples.identify_simulated import identify_simulated
+
+
+def test_identify_simulated():
+    out = identify_simulated(duration_s=8.0)
+    K, zeta, wn = out["encoder_mm"]
+    assert K == pytest.approx(-0.6789, rel=0.02) and wn == pytest.approx(80.09, rel=0.02)
+
+
+def test_feedforward_tracking():
+    r = feedforward_tracking(duration_s=3.0)
+    assert 0.85 < r["envelope_min_mm"] and r["envelope_max_mm"] < 1.2
+    assert r["max_command_V"] <= 10.0
+
+
+def test_closed_loop():
+    # static closed-loop gain Kp K / (1 + Kp K) with Kp K = 1.358: 0.576 of the reference
+    assert closed_loop() == pytest.approx(0.2 * 1.3578 / 2.3578, rel=0.02)
