@@ -227,8 +227,16 @@ def _report(r: dict) -> Report:
         f"m/s^2/sqrt(Hz) on both sensors, the low corners drift (n = 1 at 0.25 Hz: "
         f"{fs['noisy']['choices'][0]['pct']:.0f} %) and the best is n = {nbest['order']} at {nbest['fc_hz']} Hz "
         f"({min(c['pct'] for c in fs['noisy']['choices']):.1f} % against {noisy_pick:.1f} % for the paper's pick)"
-        f"{': the paper' + chr(39) + 's pick' if noisy_is_pick else ''}. The ranking depends on the sensors' noise; "
-        f"the paper's reason for rejecting n = 1, low-frequency drift, is reproduced once noise is present."
+        f"{': the paper' + chr(39) + 's pick' if noisy_is_pick else ''}. "
+        + (
+            "The paper's ranking and its reason for rejecting n = 1, low-frequency drift, are reproduced once sensor "
+            "noise is present."
+            if noisy_is_pick
+            else f"The drift shows at the lowest corners, but with white noise n = {nbest['order']} at "
+            f"{nbest['fc_hz']} Hz "
+            "still beats the paper's pick, so its ranking is not reproduced; real sensors' offsets and 1/f noise, "
+            "which the model does not have, drift more at low frequencies."
+        )
     )
     rep.img("filters.png", "Percent error for each Butterworth choice.")
 
