@@ -113,11 +113,12 @@ def spectrogram_plot(
     spec: Spectrogram,
     profile: tuple[np.ndarray, np.ndarray] | None = None,
     f_max_hz: float = 150.0,
+    ridge: np.ndarray | None = None,
     unit: str = "mm",
     path: Path | str | None = None,
     title: str = "",
 ):
-    """Spectrogram in dB with the desired frequency profile overlaid (Fig. 5(b))."""
+    """Spectrogram in dB with the desired frequency profile and the measured ridge overlaid (Fig. 5(b))."""
     fig, ax = new_figure(1, 3.6)
     m = spec.f_hz <= f_max_hz
     power_db = 10 * np.log10(np.maximum(spec.power[m], 1e-30))
@@ -127,6 +128,9 @@ def spectrogram_plot(
     fig.colorbar(mesh, ax=ax, label=f"PSD (dB re 1 {unit}^2/Hz)")
     if profile is not None:
         ax.plot(profile[0], profile[1], "w--", lw=1.2, label="desired profile")
+    if ridge is not None:
+        ax.plot(spec.t_s, ridge, "r:", lw=1.0, label="ridge (instantaneous frequency)")
+    if profile is not None or ridge is not None:
         ax.legend(fontsize=7, loc="upper left")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("frequency (Hz)")

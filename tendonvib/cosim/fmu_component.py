@@ -143,8 +143,3 @@ class FMUComponent:
         if self._unzipdir is not None:
             shutil.rmtree(self._unzipdir, ignore_errors=True)
             self._unzipdir = None
-
-    def binary_path(self) -> Path:
-        """Path of the extracted shared library (after :meth:`instantiate`)."""
-        ident = self.model_description.coSimulation.modelIdentifier
-        return Path(self._unzipdir) / "binaries" / "linux64" / f"{ident}.so"

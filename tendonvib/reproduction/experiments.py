@@ -11,6 +11,7 @@ from tendonvib.analysis.integration import integrate_acceleration
 from tendonvib.analysis.metrics import percent_error
 from tendonvib.analysis.timefreq import envelope, spectrogram
 from tendonvib.cosim.master import simulate
+from tendonvib.cosim.sources import FrequencyProfile
 from tendonvib.cosim.system import load_system
 from tendonvib.reproduction import paper
 
@@ -174,7 +175,11 @@ def feedforward(detached: dict, quick: bool = False) -> tuple[dict, dict]:
             "rms_deviation_from_1mm": float(np.sqrt(np.mean((env - 1.0) ** 2))),
         }
     spec = spectrogram(run["analog_mm"], fs, window_s=0.2)
-    return out, {"run": run, "spec": spec, "times": times}
+    ridge = spec.ridge(10.0, 150.0)
+    desired = FrequencyProfile(times, [20.0, 20.0, 100.0, 100.0]).frequency(spec.t_s)
+    inside = (spec.t_s > 0.2) & (spec.t_s < duration - 0.2)
+    out["ridge_rms_deviation_hz"] = float(np.sqrt(np.mean((ridge[inside] - desired[inside]) ** 2)))
+    return out, {"run": run, "spec": spec, "times": times, "ridge": ridge}
 
 
 def encoder_mass(out_dir, quick: bool = False, workers: int = 2) -> dict:

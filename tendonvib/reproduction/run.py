@@ -291,7 +291,8 @@ def _report(r: dict) -> Report:
         f"setting (10.7 times the gain) and scales the identified K accordingly; the largest command was "
         f"{ff['max_command_V']:.1f} V. The true cone envelope stays within {ff['true']['envelope_min_mm']:.2f}-"
         f"{ff['true']['envelope_max_mm']:.2f} mm: the sustained 2 mm peak to peak of the paper, with the residual "
-        f"set by the fitted model's error, which the integrated displacements share."
+        f"set by the fitted model's error, which the integrated displacements share. The spectrogram's ridge "
+        f"follows the desired profile within {ff['ridge_rms_deviation_hz']:.2f} Hz RMS."
     )
     rep.img("fig5a_feedforward.png", "Fig. 5(a): displacement under feedforward control.")
     rep.img("fig5b_spectrogram.png", "Fig. 5(b): spectrogram of the analog displacement with the desired profile.")
