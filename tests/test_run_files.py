@@ -18,6 +18,22 @@ from tendonvib.errors import TendonvibError
 CHANNELS = ["time_s", "command_V", "cone_mm", "accel_diff_mps2", "analog_mm", "digital_mm"]
 
 
+def interrupt_at_chunk(monkeypatch, n: int):
+    """Make the compiled engine raise KeyboardInterrupt (Ctrl-C) on its n-th chunk; returns the
+    original ``advance`` to restore it."""
+    calls = {"n": 0}
+    advance = master.CEngine.advance
+
+    def interrupted(self, *args):
+        calls["n"] += 1
+        if calls["n"] == n:
+            raise KeyboardInterrupt
+        return advance(self, *args)
+
+    monkeypatch.setattr(master.CEngine, "advance", interrupted)
+    return advance
+
+
 @pytest.mark.parametrize("name", ready_systems())
 def test_ready_systems_run_and_record_the_documented_channels(name, tmp_path):
     out = tmp_path / "run.h5"
@@ -115,16 +131,7 @@ def test_fmu_with_unsafe_member_paths_is_refused_before_extraction(tmp_path, mem
 
 
 def test_interrupted_run_leaves_no_file(tmp_path, monkeypatch):
-    calls = {"n": 0}
-    advance = master.CEngine.advance
-
-    def interrupted(self, *args):
-        calls["n"] += 1
-        if calls["n"] == 2:
-            raise KeyboardInterrupt
-        return advance(self, *args)
-
-    monkeypatch.setattr(master.CEngine, "advance", interrupted)
+    interrupt_at_chunk(monkeypatch, 2)
     with pytest.raises(KeyboardInterrupt):
         simulate(load_system("sweep-encoder", duration_s=2.0), out=tmp_path / "r.h5")
     assert list(tmp_path.iterdir()) == []
@@ -140,16 +147,7 @@ def test_interrupted_run_resumes_to_the_same_result(tmp_path, monkeypatch):
     bit for bit, the file of an uninterrupted run (FMU states are serialized exactly)."""
     system = load_system("sweep-encoder", ["daq.rate_hz=1000"], duration_s=3.0)
     whole = simulate(system, out=tmp_path / "whole.h5", checkpoint_s=1.0)
-    calls = {"n": 0}
-    advance = master.CEngine.advance
-
-    def interrupted(self, *args):
-        calls["n"] += 1
-        if calls["n"] == 3:  # chunks are 1 s: after the checkpoint at 2 s
-            raise KeyboardInterrupt
-        return advance(self, *args)
-
-    monkeypatch.setattr(master.CEngine, "advance", interrupted)
+    advance = interrupt_at_chunk(monkeypatch, 3)  # chunks are 1 s: after the checkpoint at 2 s
     out = tmp_path / "resumed.h5"
     with pytest.raises(KeyboardInterrupt):
         simulate(system, out=out, checkpoint_s=1.0)
@@ -164,16 +162,7 @@ def test_interrupted_run_resumes_to_the_same_result(tmp_path, monkeypatch):
 
 def test_resume_refuses_a_different_run(tmp_path, monkeypatch):
     system = load_system("sweep-encoder", ["daq.rate_hz=1000"], duration_s=3.0)
-    advance = master.CEngine.advance
-    calls = {"n": 0}
-
-    def interrupted(self, *args):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt
-        return advance(self, *args)
-
-    monkeypatch.setattr(master.CEngine, "advance", interrupted)
+    advance = interrupt_at_chunk(monkeypatch, 3)
     with pytest.raises(KeyboardInterrupt):
         simulate(system, out=tmp_path / "r.h5", checkpoint_s=1.0)
     monkeypatch.setattr(master.CEngine, "advance", advance)
