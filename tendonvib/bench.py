@@ -32,8 +32,6 @@ from pathlib import Path
 
 import numpy as np
 
-from tendonvib.cosim.compiled import CEngine
-from tendonvib.cosim.engine import FMPyEngine, Terminal
 from tendonvib.cosim.master import plan, simulate
 from tendonvib.cosim.system import load_system
 
@@ -65,15 +63,9 @@ def machine() -> dict:
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform()}
 
 
-def _engine(cls, duration_s: float):
+def _engine(engine: str, duration_s: float):
     system = load_system(SYSTEM, duration_s=duration_s)
-    p = plan(system)
-    index = {c.name: i for i, c in enumerate(p.fmus)}
-    probes = [
-        Terminal(index[ep.component], p.fmus[index[ep.component]].port(ep.port, "output").value_reference)
-        for ep in p.probes
-    ]
-    return cls(p.fmus, p.links, p.dac_targets, p.noise_targets, probes, system.physics_step_s), system, p
+    return plan(system).make_engine(engine), system
 
 
 def _time_project(duration_s: float) -> float:
@@ -84,7 +76,7 @@ def _time_project(duration_s: float) -> float:
 
 
 def _time_fmpy(duration_s: float) -> float:
-    engine, system, _ = _engine(FMPyEngine, duration_s)
+    engine, system = _engine("fmpy", duration_s)
     n = int(round(duration_s / system.physics_step_s))
     commands = np.sin(np.arange(n) * 2 * np.pi * 20.0 * system.physics_step_s)[:, None]
     engine.start()
@@ -97,7 +89,7 @@ def _time_fmpy(duration_s: float) -> float:
 
 
 def _time_floor(duration_s: float) -> float:
-    engine, system, _ = _engine(CEngine, duration_s)
+    engine, system = _engine("compiled", duration_s)
     engine.start()
     try:
         t0 = time.perf_counter()

@@ -152,6 +152,17 @@ class CEngine(FMPyEngine):
             )
         self._units = (_Unit * len(units))(*units)
 
+    def _topology(self) -> tuple:
+        """The leading arguments of both C entry points: the FMUs, the links and the DAC terms."""
+        return (
+            ctypes.c_int(len(self._units)),
+            self._units,
+            ctypes.c_int(len(self.links)),
+            self._links,
+            ctypes.c_int(len(self.dac_targets)),
+            self._dac,
+        )
+
     def advance(self, commands: np.ndarray, steps: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
         commands = np.ascontiguousarray(commands, dtype=np.float64)
         steps = np.ascontiguousarray(steps, dtype=np.int64)
@@ -162,12 +173,7 @@ class CEngine(FMPyEngine):
         status = ctypes.c_int(0)
         prev, old, new = self._buffers
         rc = _lib().tv_advance(
-            ctypes.c_int(len(self._units)),
-            self._units,
-            ctypes.c_int(len(self.links)),
-            self._links,
-            ctypes.c_int(len(self.dac_targets)),
-            self._dac,
+            *self._topology(),
             ctypes.c_int(len(self.noise_targets)),
             self._noise,
             ctypes.c_int(len(self.probes)),
@@ -199,12 +205,7 @@ class CEngine(FMPyEngine):
         (Jacobi copies, constant command, nothing sampled). Advances the FMUs ``n_steps``."""
         prev = self._buffers[0]
         rc = _lib().tv_floor(
-            ctypes.c_int(len(self._units)),
-            self._units,
-            ctypes.c_int(len(self.links)),
-            self._links,
-            ctypes.c_int(len(self.dac_targets)),
-            self._dac,
+            *self._topology(),
             ctypes.c_double(command),
             _ptr(prev, ctypes.c_double),
             _ptr(self._inputs, ctypes.c_double),

@@ -78,6 +78,27 @@ class Plan:
     closed_loop: bool
     command_blocks: list[str] = field(default_factory=list)
 
+    def probe_terminals(self) -> list[Terminal]:
+        """The probes as (FMU index, value reference), in probe order."""
+        index = {c.name: i for i, c in enumerate(self.fmus)}
+        return [
+            Terminal(index[ep.component], self.fmus[index[ep.component]].port(ep.port, "output").value_reference)
+            for ep in self.probes
+        ]
+
+    def make_engine(self, engine: str = "compiled"):
+        """The physics engine of this plan: ``"compiled"`` (C core) or ``"fmpy"`` (per step)."""
+        if engine not in ENGINES:
+            raise ConfigError(f"unknown engine {engine!r} (known: {', '.join(ENGINES)})")
+        return ENGINES[engine](
+            self.fmus,
+            self.links,
+            self.dac_targets,
+            self.noise_targets,
+            self.probe_terminals(),
+            self.system.physics_step_s,
+        )
+
 
 def _versions() -> dict[str, str]:
     out = {"python": sys.version.split()[0], "tendonvib": tendonvib.__version__}
@@ -140,18 +161,12 @@ def plan(system: System) -> Plan:
             return ports[ep.port]
         return "m" if k == "encoder" else "V"
 
-    def out_unit(ep: Endpoint) -> str:
-        return port_unit(ep, "output")
-
-    def in_unit(ep: Endpoint) -> str:
-        return port_unit(ep, "input")
-
     links, dac_driver, dac_targets, dac_target_channel = [], {}, [], []
     adc_channels, encoder_channels = {}, {}
     block_inputs: dict[str, dict[str, Endpoint]] = {b: {} for b in blocks}
     driven: set[Endpoint] = set()
     for src, dst in system.connections:
-        su, du = out_unit(src), in_unit(dst)
+        su, du = port_unit(src, "output"), port_unit(dst, "input")
         if su != du:
             raise ConfigError(f"unit mismatch on connection {src} -> {dst}: {su or 'no unit'} into {du or 'no unit'}")
         if dst in driven:
@@ -250,21 +265,12 @@ def plan(system: System) -> Plan:
     record_units = {"time_s": "s"}
     for name, spec in system.record.items():
         k = kind(spec.source)
+        channels = {"dac": dac_channels, "adc": adc_channels, "encoder": encoder_channels}.get(k)
+        if channels is not None and spec.source.port not in channels:
+            raise ConfigError(f"record.{name}: there is no {k} channel {spec.source.port!r}")
         if k == "fmu":
-            unit = out_unit(spec.source)
             probe(spec.source)
-        elif k == "dac":
-            if spec.source.port not in dac_channels:
-                raise ConfigError(f"record.{name}: there is no DAC channel {spec.source.port!r}")
-            unit = "V"
-        elif k in ("adc", "encoder"):
-            channels = adc_channels if k == "adc" else encoder_channels
-            if spec.source.port not in channels:
-                raise ConfigError(f"record.{name}: there is no {k} channel {spec.source.port!r}")
-            unit = "V" if k == "adc" else "m"
-        else:
-            unit = out_unit(spec.source)
-        record_units[name] = spec.unit if spec.unit is not None else unit
+        record_units[name] = spec.unit if spec.unit is not None else port_unit(spec.source, "output")
 
     _check_joints(system, fmus, links)
     return Plan(
@@ -367,14 +373,7 @@ def simulate(
     p = plan(system)
     s = system
     keep = out is None if keep is None else keep
-    fmu_by_name = {c.name: i for i, c in enumerate(p.fmus)}
-    probe_terms = [
-        Terminal(fmu_by_name[ep.component], p.fmus[fmu_by_name[ep.component]].port(ep.port, "output").value_reference)
-        for ep in p.probes
-    ]
-    if engine not in ENGINES:
-        raise ConfigError(f"unknown engine {engine!r} (known: {', '.join(ENGINES)})")
-    stepper = ENGINES[engine](p.fmus, p.links, p.dac_targets, p.noise_targets, probe_terms, s.physics_step_s)
+    stepper = p.make_engine(engine)
     adc_conv = daq.adc(s.adc_bits, s.adc_range_V)
     dac_conv = daq.dac(s.dac_bits, s.dac_range_V)
     seeds = np.random.SeedSequence(s.seed).spawn(2)
