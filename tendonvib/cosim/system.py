@@ -230,6 +230,31 @@ def parse_system(config: dict) -> System:
     return system
 
 
+def key_path(path: str) -> list[str]:
+    """The keys of a dotted path, read as TOML reads dotted keys, so that quoted keys work:
+    ``components.slide.parameters."solver.maxStep"`` -> [..., "solver.maxStep"]."""
+    try:
+        tree = tomllib.loads(f"{path.strip()} = 0")
+    except tomllib.TOMLDecodeError:
+        raise ConfigError(f"{path.strip()!r} is not a dotted key path") from None
+    keys = []
+    while isinstance(tree, dict):
+        ((key, tree),) = tree.items()
+        keys.append(key)
+    return keys
+
+
+def set_value(config: dict, path: str, value) -> None:
+    """Set ``value`` at a dotted path of a config dict, creating tables on the way."""
+    keys = key_path(path)
+    node = config
+    for key in keys[:-1]:
+        node = node.setdefault(key, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"setting {path!r}: {key!r} is not a table")
+    node[keys[-1]] = value
+
+
 def set_path(config: dict, assignment: str) -> None:
     """Apply one ``dotted.path=VALUE`` override in place; VALUE is read as TOML, else as a string.
 
@@ -242,20 +267,7 @@ def set_path(config: dict, assignment: str) -> None:
         value = tomllib.loads(f"v = {text.strip()}")["v"]
     except tomllib.TOMLDecodeError:
         value = text.strip()
-    try:  # parse the dotted path as TOML does, so that quoted keys ("solver.maxStep") work
-        tree = tomllib.loads(f"{path.strip()} = 0")
-    except tomllib.TOMLDecodeError:
-        raise ConfigError(f"override {assignment!r}: {path.strip()!r} is not a dotted key path") from None
-    keys = []
-    while isinstance(tree, dict):
-        ((key, tree),) = tree.items()
-        keys.append(key)
-    node = config
-    for key in keys[:-1]:
-        node = node.setdefault(key, {})
-        if not isinstance(node, dict):
-            raise ConfigError(f"override {assignment!r}: {key!r} is not a table")
-    node[keys[-1]] = value
+    set_value(config, path, value)
 
 
 def ready_systems() -> list[str]:

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tendonvib.cosim.system import ConfigError, load_config, set_path
+from tendonvib.cosim.system import ConfigError, key_path, load_config, set_path, set_value
 from tendonvib.sweeps.metrics import METRICS
 
 VIRTUAL = ("encoder_mass_kg",)
@@ -83,8 +83,7 @@ def apply_parameter(config: dict, path: str, value) -> None:
         else:
             config["components"]["slide"].setdefault("parameters", {})["m_slide"] = value
         return
-    text = json.dumps(value) if not isinstance(value, str) else json.dumps(value)
-    set_path(config, f"{path}={text}")
+    set_value(config, path, value)
 
 
 def point_hash(config: dict, metrics: list[str], frf: dict) -> str:
@@ -184,22 +183,17 @@ def _check(spec: SweepSpec) -> None:
     from tendonvib.cosim.master import plan
     from tendonvib.cosim.system import parse_system
 
+    for p in spec.parameters:
+        if p.path not in VIRTUAL:
+            _require_known_path(spec.base_config, p.path)
     points = spec.points()
     for point in {0: points[0], len(points) - 1: points[-1]}.values():
-        config = spec.point_config(point)
-        for p in spec.parameters:
-            if p.path not in VIRTUAL:
-                _require_known_path(spec.base_config, p.path)
-        plan(parse_system(config))
+        plan(parse_system(spec.point_config(point)))
 
 
 def _require_known_path(config: dict, path: str) -> None:
     """A component named in a parameter path must exist; deeper names are checked by plan()."""
-    tree = tomllib.loads(f"{path.strip()} = 0")
-    keys = []
-    while isinstance(tree, dict):
-        ((key, tree),) = tree.items()
-        keys.append(key)
+    keys = key_path(path)
     if keys[0] == "components":
         if len(keys) < 3 or keys[1] not in config.get("components", {}):
             raise ConfigError(f"unknown parameter {path!r}: no component {keys[1] if len(keys) > 1 else ''!r}")
