@@ -49,6 +49,14 @@ class FitResult:
         s = 2j * np.pi * np.asarray(f_hz, dtype=float)
         return np.atleast_1d(np.squeeze(self.model(s))) * np.exp(-s * self.delay_s)
 
+    def peak_and_bandwidth_hz(self, f_max_hz: float = 500.0, n: int = 100000) -> tuple[float, float]:
+        """Resonance (frequency of the largest |G|, Hz) and -3 dB bandwidth (first frequency where
+        |G| < |G(0)| / sqrt(2), Hz; NaN if none up to ``f_max_hz``), on a grid of ``n`` points."""
+        f = np.linspace(0.01, f_max_hz, n)
+        g = np.abs(self.response(f))
+        below = np.flatnonzero(g < g[0] / np.sqrt(2))
+        return float(f[np.argmax(g)]), float(f[below[0]]) if below.size else float("nan")
+
 
 def _weights(f: np.ndarray, weight_band: tuple[float, float] | None, weight: float) -> np.ndarray:
     w = np.ones_like(f)

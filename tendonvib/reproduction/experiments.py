@@ -121,8 +121,8 @@ def identification(quick: bool = False) -> tuple[dict, dict, dict]:
         frfs["detached"][name], fits["detached"][name] = frf, fit
     detached["paper_eq4"] = paper.EQ4_PARAMS
     detached["resonance_hz"] = {
-        "attached": _peak_hz(fits["attached"]["encoder"]),
-        "detached": _peak_hz(fits["detached"]["digital"]),
+        "attached": fits["attached"]["encoder"].peak_and_bandwidth_hz()[0],
+        "detached": fits["detached"]["digital"].peak_and_bandwidth_hz()[0],
         "paper": paper.RESONANCE_HZ,
     }
     p = fits["detached"]["digital"].params
@@ -133,11 +133,6 @@ def identification(quick: bool = False) -> tuple[dict, dict, dict]:
     }
     table2["multisine_s"] = detached["multisine_s"] = duration
     return table2, detached, {"frfs": frfs, "fits": fits}
-
-
-def _peak_hz(fit) -> float:
-    f = np.linspace(0.5, 200.0, 40000)
-    return float(f[np.argmax(np.abs(fit.response(f)))])
 
 
 def feedforward(detached: dict, quick: bool = False) -> tuple[dict, dict]:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from tendonvib.analysis.fit import fit_second_order
 from tendonvib.analysis.frf import h1
 from tendonvib.analysis.metrics import percent_error
@@ -27,13 +25,11 @@ def _fit(run, frf: dict):
 def frf_metrics(run, frf: dict) -> dict:
     """Resonance (peak of the fitted |G|, Hz), zeta, -3 dB bandwidth (Hz), K and wn of Eq. (3)."""
     fit = _fit(run, frf)
-    f = np.linspace(0.01, 500.0, 100000)
-    g = np.abs(fit.response(f))
-    below = np.flatnonzero(g < g[0] / np.sqrt(2))
+    resonance, bandwidth = fit.peak_and_bandwidth_hz()
     return {
-        "resonance_hz": float(f[np.argmax(g)]),
+        "resonance_hz": resonance,
         "zeta": fit.params["zeta"],
-        "bandwidth_hz": float(f[below[0]]) if below.size else float("nan"),
+        "bandwidth_hz": bandwidth,
         "K": fit.params["K"],
         "wn_rad_s": fit.params["wn_rad_s"],
     }
