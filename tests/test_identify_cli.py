@@ -25,6 +25,12 @@ def write_csv(path, t, u, y, header=True):
     np.savetxt(path, data, delimiter=",", header="time_s,command [V],disp [mm]" if header else "", comments="")
 
 
+def identify_ok(recording, out, *options):
+    """Run ``tendonvib identify RECORDING OPTIONS --json OUT``; it must succeed. Returns the report."""
+    assert main(["identify", str(recording), *options, "--json", str(out)]) == 0
+    return json.loads(out.read_text())
+
+
 def check_report(path):
     report = json.loads(path.read_text())
     # Hann default: the paper's estimator; its smoothing bias limits the fit to about 1 %
@@ -39,23 +45,7 @@ def test_csv_with_header_and_plot(tmp_path, signals_, capsys):
     t, u, y = signals_
     write_csv(tmp_path / "rec.csv", t, u, y)
     out, png = tmp_path / "id.json", tmp_path / "bode.png"
-    assert (
-        main(
-            [
-                "identify",
-                str(tmp_path / "rec.csv"),
-                "--input",
-                "command",
-                "--output",
-                "disp",
-                "--json",
-                str(out),
-                "--plot",
-                str(png),
-            ]
-        )
-        == 0
-    )
+    identify_ok(tmp_path / "rec.csv", out, "--input", "command", "--output", "disp", "--plot", str(png))
     report = check_report(out)
     assert report["K_unit"] == "mm/V"
     assert png.stat().st_size > 10_000
@@ -66,23 +56,7 @@ def test_csv_without_header_by_index_and_fs(tmp_path, signals_):
     t, u, y = signals_
     np.savetxt(tmp_path / "rec.csv", np.column_stack([u, y]), delimiter=",")
     out = tmp_path / "id.json"
-    assert (
-        main(
-            [
-                "identify",
-                str(tmp_path / "rec.csv"),
-                "--input",
-                "0",
-                "--output",
-                "1",
-                "--fs",
-                str(FS),
-                "--json",
-                str(out),
-            ]
-        )
-        == 0
-    )
+    identify_ok(tmp_path / "rec.csv", out, "--input", "0", "--output", "1", "--fs", str(FS))
     check_report(out)
 
 
@@ -90,7 +64,7 @@ def test_mat_file_as_simulink_saves_it(tmp_path, signals_):
     t, u, y = signals_
     scipy.io.savemat(tmp_path / "rec.mat", {"time": t, "u": u, "x_enc": y})
     out = tmp_path / "id.json"
-    assert main(["identify", str(tmp_path / "rec.mat"), "--input", "u", "--output", "x_enc", "--json", str(out)]) == 0
+    identify_ok(tmp_path / "rec.mat", out, "--input", "u", "--output", "x_enc")
     check_report(out)
 
 
@@ -102,24 +76,7 @@ def test_hdf5_and_acceleration_output(tmp_path, signals_):
         f["u"] = u
         f["acc"] = a
     out = tmp_path / "id.json"
-    assert (
-        main(
-            [
-                "identify",
-                str(tmp_path / "rec.h5"),
-                "--input",
-                "u",
-                "--output",
-                "acc",
-                "--output-kind",
-                "acceleration",
-                "--json",
-                str(out),
-            ]
-        )
-        == 0
-    )
-    report = json.loads(out.read_text())
+    report = identify_ok(tmp_path / "rec.h5", out, "--input", "u", "--output", "acc", "--output-kind", "acceleration")
     # the 1 Hz Butterworth high-passes (n = 2) bias the fit, as in the paper's Table II
     assert report["K"] == pytest.approx(K_TRUE, rel=0.25)
     assert report["wn_rad_s"] == pytest.approx(WN_TRUE, rel=0.1)
@@ -152,23 +109,8 @@ def test_non_uniform_time_stamps_and_resample(tmp_path, signals_, capsys):
     write_csv(tmp_path / "rec.csv", jitter, u, y)
     refused(tmp_path, capsys, [str(tmp_path / "rec.csv"), "--input", "command", "--output", "disp"], "not uniform")
     out = tmp_path / "ok.json"
-    assert (
-        main(
-            [
-                "identify",
-                str(tmp_path / "rec.csv"),
-                "--input",
-                "command",
-                "--output",
-                "disp",
-                "--resample",
-                "--json",
-                str(out),
-            ]
-        )
-        == 0
-    )
-    assert json.loads(out.read_text())["wn_rad_s"] == pytest.approx(WN_TRUE, rel=0.02)
+    report = identify_ok(tmp_path / "rec.csv", out, "--input", "command", "--output", "disp", "--resample")
+    assert report["wn_rad_s"] == pytest.approx(WN_TRUE, rel=0.02)
 
 
 def test_fewer_samples_than_a_window(tmp_path, signals_, capsys):
