@@ -3,6 +3,8 @@
 * the full experiment through :func:`tendonvib.cosim.master.simulate`, as ``tendonvib run``
   runs it (plan, FMU instances, DAQ, digital chain, HDF5 file), with the stiff rod and the
   exact coupling, and with the 337 Hz rod and the explicit coupling;
+* the same experiment on a drawn rig (``--rig 3``): the ideal rig's run plus the rig's offsets,
+  drifts and noise sources at the ADC (:class:`tendonvib.cosim.imperfections.RigNoise`);
 * the same experiment through the project's per-step Python engine (``engine="fmpy"``);
 * the compiled engine alone on the same commands, without the DAQ and the file (where the
   time goes);

@@ -10,7 +10,7 @@ import time
 from benchmarks import libcosim_route, peers, routes, scaling
 from benchmarks.options import Options
 from benchmarks.report import SCHEMA, versions
-from benchmarks.systems import FMU_ORDER, SYSTEM, old_rod_system, stiff_system
+from benchmarks.systems import DRAWN_RIG_SEED, FMU_ORDER, SYSTEM, drawn_rig_system, old_rod_system, stiff_system
 from benchmarks.targets import evaluate
 from benchmarks.timing import MACRO_STEP_S, Route
 from tendonvib.fmus import build_fmu
@@ -28,6 +28,10 @@ def _routes(o: Options) -> dict[str, Route]:
     rows = [
         Route("tendonvib", "tendonvib, compiled engine (full experiment)",
               {"fmus": four + "; stiff rod (3 kHz)", "coupling": EXACT, "daq": FULL,
+               "chain": "digital double integrator", "recording": "6 channels to HDF5"}, o.duration_s),
+        Route("tendonvib-drawn-rig", f"tendonvib, drawn rig (seed {DRAWN_RIG_SEED}: the ideal run plus its noise)",
+              {"fmus": four + "; stiff rod (3 kHz); drawn component values", "coupling": EXACT,
+               "daq": FULL + "; 19 noise sources, offsets and drifts at the ADC",
                "chain": "digital double integrator", "recording": "6 channels to HDF5"}, o.duration_s),
         Route("tendonvib-337hz", "tendonvib, 337 Hz rod (the previous configuration)",
               {"fmus": four + "; 337 Hz rod", "coupling": EXPLICIT, "daq": FULL,
@@ -80,6 +84,8 @@ def _repeat(o: Options, rows: dict[str, Route], first: bool, info: dict, progres
 
     rows["tendonvib"].add(routes.time_experiment(stiff_system(o.duration_s)))
     done("tendonvib")
+    rows["tendonvib-drawn-rig"].add(routes.time_experiment(drawn_rig_system(o.duration_s)))
+    done("tendonvib-drawn-rig")
     rows["tendonvib-337hz"].add(routes.time_experiment(old_rod_system(o.duration_s)))
     done("tendonvib-337hz")
     wall, n = routes.time_floor(o.duration_s, "stiff", 0.0)

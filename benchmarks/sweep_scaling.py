@@ -5,13 +5,19 @@ The method, fixed before any run and the same for every configuration:
 
 * the sweep (``tendonvib/sweeps/specs/monte-carlo-tolerances.toml``) is loaded and checked, and its
   first N points (all 256 with ``--sweep-points 256``) and FMU files are prepared, before any clock runs;
-* the serial loop calls the sweep's own point function (``run_point``: simulate, then Eq. (1))
-  for each point in turn, in this process;
-* a cluster is started (timed: start-up), then every worker runs one warm-up point of 3.2 s
-  (timed: warm-up: imports, loading the FMUs and the compiled core), and the serial loop runs
-  the same warm-up point in this process first;
-* the clock then runs around the whole ``sweep()`` call (scattering the FMUs, submitting, writing
-  each point's file, assembling ``results.nc``) or around the whole serial loop;
+* the serial loop runs all the points as one batch of the sweep's own worker function
+  (``run_points``: for each point in turn, simulate, then Eq. (1)), in this process, with one
+  BLAS thread, as every Dask worker has (Dask's nanny sets ``OPENBLAS_NUM_THREADS=1``): the
+  same floating-point operations in the same order, so the serial and Dask results agree bit
+  for bit (``max_difference_from_serial`` is 0);
+* a cluster is started as ``tendonvib sweep`` starts its own (``runner._local_cluster``; timed:
+  start-up), then every worker runs one warm-up point of 3.2 s (timed: warm-up: imports,
+  loading the FMUs and the compiled core); the serial loop runs the same warm-up point in this
+  process first, and this process (the sweep's client) imports and exercises its NetCDF writer
+  (``check_storable``) before any clock runs;
+* the clock then runs around the whole ``sweep()`` call (scattering the FMUs, submitting the
+  batches of points, writing each point's file, assembling ``results.nc``) or around the whole
+  serial loop;
 * points per second = N / that wall time; one measurement per configuration, in the order
   serial, 1 worker, 2 workers; the speed-up of n workers is the ratio of their points per second
   to the serial loop's. Nothing is retried or discarded.
@@ -19,7 +25,9 @@ The method, fixed before any run and the same for every configuration:
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import ctypes
 import dataclasses
 import logging
 import os
@@ -35,6 +43,42 @@ from tendonvib.sweeps.spec import SweepSpec
 
 MC_SWEEP = "monte-carlo-tolerances"
 WARM_UP_EXTRA_S = 0.2
+#: Setter and getter of OpenBLAS's thread count, by the names its builds export (NumPy's, SciPy's, plain).
+BLAS_THREADS = (
+    ("scipy_openblas_set_num_threads64_", "scipy_openblas_get_num_threads64_"),
+    ("scipy_openblas_set_num_threads", "scipy_openblas_get_num_threads"),
+    ("openblas_set_num_threads64_", "openblas_get_num_threads64_"),
+    ("openblas_set_num_threads", "openblas_get_num_threads"),
+)
+
+
+@contextlib.contextmanager
+def one_blas_thread():
+    """Run the block with one thread in every OpenBLAS this process has loaded (NumPy's and
+    SciPy's), as in a Dask worker; yields how many were set (0 where none is found: not Linux,
+    another BLAS). Their thread counts are restored after."""
+    try:
+        maps = Path("/proc/self/maps").read_text().splitlines()
+    except OSError:
+        maps = []
+    paths = sorted({line.split()[-1] for line in maps if "openblas" in line.lower() and line.split()[-1][:1] == "/"})
+    restore = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)  # already loaded: the same library
+        except OSError:
+            continue
+        for set_name, get_name in BLAS_THREADS:
+            setter, getter = getattr(lib, set_name, None), getattr(lib, get_name, None)
+            if setter is not None and getter is not None:
+                restore.append((setter, getter()))
+                setter(1)
+                break
+    try:
+        yield len(restore)
+    finally:
+        for setter, threads in restore:
+            setter(threads)
 
 
 class FirstPoints(SweepSpec):
@@ -96,7 +140,7 @@ def _label(n: int) -> str:
 def sweep_scaling(n_points: int = 64, workers: tuple[int, ...] = (1, 2), name: str = MC_SWEEP,
                   progress=print, spec: SweepSpec | None = None) -> dict:  # fmt: skip
     """Run the method above; returns every figure (also what ``--json`` writes)."""
-    from tendonvib.sweeps.runner import fingerprints, run_point
+    from tendonvib.sweeps.runner import check_storable, fingerprints, run_point, run_points
 
     spec = spec if spec is not None else load_checked(n_points, name)
     sub = _subset_spec(spec, n_points)
@@ -114,12 +158,14 @@ def sweep_scaling(n_points: int = 64, workers: tuple[int, ...] = (1, 2), name: s
     }
     for log in ("distributed", "distributed.worker", "distributed.scheduler", "distributed.nanny"):
         logging.getLogger(log).setLevel(logging.ERROR)
+    check_storable(sub, sub.points())  # the client's NetCDF writer, imported and run once
     with tempfile.TemporaryDirectory(prefix="tendonvib-bench-") as tmp:
-        with Stopwatch() as w_warm:
-            run_point(warm, sub, blobs)
-        load = _load()
-        with Stopwatch() as w:
-            results = [run_point(c, sub, blobs) for c in configs]
+        with one_blas_thread() as blas_libraries:
+            with Stopwatch() as w_warm:
+                run_point(warm, sub, blobs)
+            load = _load()
+            with Stopwatch() as w:
+                results = run_points(configs, sub, blobs)
         serial = {m: [r["metrics"][m] for r in results] for m in spec.metrics}
         out["runs"]["serial"] = {
             "workers": 0,
@@ -128,6 +174,7 @@ def sweep_scaling(n_points: int = 64, workers: tuple[int, ...] = (1, 2), name: s
             "points_per_s": n_points / w.s,
             "failed": sum(bool(r["error"]) for r in results),
             "load_average_1min": [load, _load()],
+            "blas_libraries_at_one_thread": blas_libraries,
         }
         progress(f"  sweep, serial loop: {n_points / w.s:.2f} points/s")
         for n in workers:
@@ -144,21 +191,22 @@ def sweep_scaling(n_points: int = 64, workers: tuple[int, ...] = (1, 2), name: s
 
 
 def _on_cluster(n: int, sub: FirstPoints, warm: dict, blobs: dict, serial: dict, tmp: Path) -> dict:
-    """Start a LocalCluster of ``n`` processes, warm every worker up, then time ``sweep()``."""
-    from distributed import Client, LocalCluster
+    """Start a LocalCluster of ``n`` processes as ``tendonvib sweep`` does, warm every worker up,
+    then time ``sweep()``."""
+    from distributed import Client
 
-    from tendonvib.sweeps.runner import run_point, sweep
+    from tendonvib.sweeps.runner import _local_cluster, _worker_threads, batches, run_point, sweep
 
     n_points = sub.n_first
+    scratch = tmp / f"dask-{n}"
+    scratch.mkdir()
     with Stopwatch() as w_start:
-        cluster = LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-            silence_logs=logging.ERROR, local_directory=str(tmp / f"dask-{n}"),
-        )  # fmt: skip
+        cluster = _local_cluster(n, str(scratch))
         client = Client(cluster)
     try:
         with Stopwatch() as w_warm:
             client.run(run_point, warm, sub, blobs)
+        n_batches = len(batches(list(range(n_points)), _worker_threads(client)))
         load = _load()
         with Stopwatch() as w:
             ds = sweep(sub, tmp / f"sweep-{n}", client=client, progress=False)
@@ -173,6 +221,7 @@ def _on_cluster(n: int, sub: FirstPoints, warm: dict, blobs: dict, serial: dict,
         "warm_up_s": w_warm.s,
         "wall_s": w.s,
         "points_per_s": n_points / w.s,
+        "batches": n_batches,
         "failed": int(np.count_nonzero(np.asarray(ds["error"].values).reshape(-1)[:n_points] != "")),
         "load_average_1min": load,
         "max_difference_from_serial": max(

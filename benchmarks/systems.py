@@ -1,6 +1,6 @@
 """The systems the benchmark times: the 60-s multisine experiment with the stiff rod, the same
-experiment with the previous 337 Hz rod and the explicit coupling, and the variants of the
-scaling runs (fewer FMUs, other DAQ rates)."""
+experiment with the previous 337 Hz rod and the explicit coupling, the same experiment on a drawn
+rig, and the variants of the scaling runs (fewer FMUs, other DAQ rates)."""
 
 from __future__ import annotations
 
@@ -9,6 +9,9 @@ import copy
 from tendonvib.cosim.system import DAQ_PARTS, Endpoint, System, load_config, load_system
 
 SYSTEM = "multisine-encoder"
+
+#: The drawn rig timed against the ideal one (``tendonvib run multisine-encoder --rig 3``).
+DRAWN_RIG_SEED = 3
 
 #: The rod before it was made stiff: a 337 Hz joint, run with the explicit coupling at 50 µs.
 OLD_ROD = {"k_joint": 7e4, "d_joint": 3.3057, "m_slide": 0.13538, "d_slide": 4.6619}
@@ -29,6 +32,13 @@ def stiff_system(duration_s: float, overrides: list[str] | None = None) -> Syste
 def old_rod_system(duration_s: float) -> System:
     """The same experiment with the 337 Hz rod and the explicit coupling at 50 µs."""
     return load_system(SYSTEM, OLD_ROD_OVERRIDES, duration_s=duration_s)
+
+
+def drawn_rig_system(duration_s: float, seed: int = DRAWN_RIG_SEED) -> System:
+    """The experiment as shipped on the rig ``seed`` draws (``rig = { seed = N }``): its component
+    values within their tolerances, and its offsets, drifts and noise at the ADC
+    (:mod:`tendonvib.cosim.imperfections`)."""
+    return load_system(SYSTEM, [f"rig={seed}"], duration_s=duration_s)
 
 
 def subset_config(components: tuple[str, ...]) -> dict:

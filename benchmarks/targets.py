@@ -25,6 +25,8 @@ class Target:
 #: How each target's value is computed from the figures of one run.
 HOW = {
     "rigid-rod": "tendonvib's cost per macro step / the same experiment with the 337 Hz rod and the explicit coupling",
+    "drawn-rig": "tendonvib's cost per macro step on a drawn rig (seed 3) / on the ideal rig, the same experiment "
+    "timed in the same rounds",
     "c-floor": "tendonvib's cost per macro step / the C floor's (same FMUs, CS doStep at 50 µs)",
     "fmpy-loop": "the plain fmpy loop's cost per macro step / tendonvib's",
     "libcosim": "libcosim's cost per macro step as shipped, in its fastest configuration of log level, "
@@ -36,6 +38,7 @@ HOW = {
 
 TARGETS = (
     Target("rigid-rod", "stiff rod within 1.3x of the 337 Hz rod (explicit, 50 µs)", 1.3, "<=", "x", HOW["rigid-rod"]),
+    Target("drawn-rig", "drawn rig at most 1.3x the ideal rig", 1.3, "<=", "x", HOW["drawn-rig"]),
     Target("c-floor", "within 2x the C floor", 2.0, "<=", "x", HOW["c-floor"]),
     Target("fmpy-loop", "at least 20x faster than the plain fmpy loop", 20.0, ">=", "x", HOW["fmpy-loop"]),
     Target("libcosim", "at least 20x faster than libcosim as a user runs it", 20.0, ">=", "x", HOW["libcosim"]),
@@ -69,6 +72,7 @@ def measured(result: dict) -> dict[str, tuple[float | None, str]]:
         out[tid] = (num / den, "") if num and den else (None, f"not measured ({what})")
 
     ratio("rigid-rod", own, _cost(routes, "tendonvib-337hz"), "the 337 Hz route did not run")
+    ratio("drawn-rig", _cost(routes, "tendonvib-drawn-rig"), own, "the drawn-rig route did not run")
     ratio("c-floor", own, _cost(routes, "c-floor"), "the C floor did not run")
     ratio("fmpy-loop", _cost(routes, "fmpy-loop"), own, "the plain fmpy loop did not run")
     ratio("libcosim", _cost(routes, "libcosim"), own, "libcosim did not run")

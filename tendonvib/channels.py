@@ -17,6 +17,8 @@ import numpy as np
 from tendonvib.checks import suggestion
 from tendonvib.errors import RecordingError
 
+__all__ = ["TIME_NAMES", "Channels"]
+
 #: Names by which a time column is recognised, s.
 TIME_NAMES = ("time_s", "time", "t", "Time", "TIME", "t_s")
 
@@ -25,17 +27,26 @@ TIME_NAMES = ("time_s", "time", "t", "Time", "TIME", "t_s")
 class Channels(Mapping):
     """Named channels (name -> 1-D array), their units and attributes.
 
-    Attributes
+    The parameters are kept as attributes of the same names.
+
+    Parameters
     ----------
     data : dict
         Channel name -> array, in recording order.
-    units : dict
+    units : dict, optional
         Channel name -> unit string (``""`` where unknown).
-    attrs : dict
+    attrs : dict, optional
         Where the data came from: for a run, ``config``, ``fmu_sha256``, ``seed``, ``versions``,
         ``daq_rate_hz``, ``physics_step_s``, ``created_utc``, ``complete``, ``wall_s``.
-    path : Path or None
+    path : Path or None, optional
         The file the channels were read from or written to.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ch = Channels({"time_s": np.array([0.0, 0.1]), "x_m": np.array([1.0, 2.0])}, {"x_m": "m"})
+    >>> ch.time_column(), ch.units["x_m"], len(ch)
+    ('time_s', 'm', 2)
     """
 
     data: dict[str, np.ndarray]
@@ -63,7 +74,26 @@ class Channels(Mapping):
         return self.attrs.get("config", {})
 
     def column(self, key: str | int) -> tuple[str, np.ndarray]:
-        """A channel by name, or by 0-based index (an int, or a string of digits that is not a name)."""
+        """A channel by name, or by 0-based index.
+
+        Parameters
+        ----------
+        key : str or int
+            A channel name, or a 0-based column index (an int, or a string of digits that is
+            not a name).
+
+        Returns
+        -------
+        name : str
+            The channel's name.
+        values : numpy.ndarray
+            The channel's samples, in the channel's unit (``units[name]``).
+
+        Raises
+        ------
+        RecordingError
+            There is no such channel, or the index is out of range.
+        """
         names = list(self.data)
         where = str(self.path) if self.path is not None else "the data"
         if isinstance(key, int) or (isinstance(key, str) and key.isdigit() and key not in self.data):
@@ -76,5 +106,11 @@ class Channels(Mapping):
         return key, self.data[key]
 
     def time_column(self) -> str | None:
-        """The name of the time column, if the data have one by name."""
+        """The name of the time column, if the data have one by name.
+
+        Returns
+        -------
+        str or None
+            The first of :data:`TIME_NAMES` that is a channel, or None.
+        """
         return next((n for n in TIME_NAMES if n in self.data), None)

@@ -27,15 +27,65 @@ from collections.abc import Iterable
 
 from tendonvib.errors import ConfigError
 
+__all__ = [
+    "MAX_NAME_LENGTH",
+    "all_finite",
+    "boolean",
+    "class_path",
+    "identifier",
+    "integer",
+    "pair",
+    "real",
+    "reject_unknown",
+    "suggestion",
+    "system_name",
+    "text",
+]
+
 
 def suggestion(name: str, known: Iterable[str]) -> str:
-    """``" (did you mean 'x'?)"`` for the closest of ``known``, or ``""``."""
+    """``" (did you mean 'x'?)"`` for the closest of ``known``, or ``""``.
+
+    Parameters
+    ----------
+    name : str
+        The name given.
+    known : iterable of str
+        The valid names.
+
+    Returns
+    -------
+    str
+        The text to append to an error message.
+
+    Examples
+    --------
+    >>> suggestion("gian", ["gain", "phase"])
+    " (did you mean 'gain'?)"
+    >>> suggestion("xyz", ["gain"])
+    ''
+    """
     close = difflib.get_close_matches(str(name), [str(k) for k in known], n=1, cutoff=0.6)
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def reject_unknown(where: str, keys: Iterable[str], known: Iterable[str]) -> None:
-    """Refuse keys that are not in ``known``, suggesting the nearest valid one."""
+    """Refuse keys that are not in ``known``, suggesting the nearest valid one.
+
+    Parameters
+    ----------
+    where : str
+        What the keys belong to, the start of the message (e.g. ``"components.source"``).
+    keys : iterable of str
+        The keys given.
+    known : iterable of str
+        The valid keys.
+
+    Raises
+    ------
+    ConfigError
+        A key is not one of ``known``.
+    """
     known = list(known)
     for key in keys:
         if key not in known:
@@ -57,8 +107,41 @@ def real(
 ) -> float:
     """``value`` as a float, or a :class:`ConfigError` naming ``name``.
 
-    ``positive``: > 0; ``nonnegative``: >= 0; ``minimum``/``maximum``: inclusive bounds;
-    ``finite``: NaN and inf refused (NaN is always refused).
+    Parameters
+    ----------
+    name : str
+        The setting's name, for the message.
+    value : object
+        The value given: an int or float (not a bool, not a string).
+    positive : bool, optional
+        Require > 0.
+    nonnegative : bool, optional
+        Require >= 0.
+    minimum, maximum : float or None, optional
+        Inclusive bounds, in ``unit``.
+    finite : bool, optional
+        Refuse inf too (NaN is always refused).
+    unit : str, optional
+        The unit of the value, shown in the message.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    ConfigError
+        The value is not a number or breaks one of the rules.
+
+    Examples
+    --------
+    >>> real("fs_hz", 1000, positive=True, unit="Hz")
+    1000.0
+    >>> real("fs_hz", -1, positive=True, unit="Hz")
+    Traceback (most recent call last):
+    ...
+    tendonvib.errors.ConfigError: fs_hz must be positive, got -1 Hz
     """
     unit_text = f" {unit}" if unit else ""
     if isinstance(value, bool) or not isinstance(value, int | float):
@@ -84,7 +167,32 @@ def real(
 
 
 def integer(name: str, value, *, minimum: int | None = None, maximum: int | None = None) -> int:
-    """``value`` as an int (a float with an integral value is accepted), or a :class:`ConfigError`."""
+    """``value`` as an int (a float with an integral value is accepted), or a :class:`ConfigError`.
+
+    Parameters
+    ----------
+    name : str
+        The setting's name, for the message.
+    value : object
+        The value given (not a bool, not a string).
+    minimum, maximum : int or None, optional
+        Inclusive bounds.
+
+    Returns
+    -------
+    int
+        The value.
+
+    Raises
+    ------
+    ConfigError
+        The value is not an integer or is out of bounds.
+
+    Examples
+    --------
+    >>> integer("averages", 8.0, minimum=1)
+    8
+    """
     if isinstance(value, bool | str | bytes):
         raise ConfigError(f"{name} must be an integer, got {value!r}")
     if isinstance(value, int):
@@ -105,22 +213,89 @@ def integer(name: str, value, *, minimum: int | None = None, maximum: int | None
 
 
 def pair(name: str, value, check=None) -> tuple:
-    """``value`` as a pair ``(a, b)``, each item checked by ``check(name, item)`` (e.g.
-    :func:`real`) when given, or a :class:`ConfigError` naming ``name``."""
+    """``value`` as a pair ``(a, b)``, each item checked, or a :class:`ConfigError` naming ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The setting's name, for the message.
+    value : object
+        The value given: a sequence of two items (not a string or a table).
+    check : callable or None, optional
+        ``check(name, item)`` checks and returns each item (e.g. :func:`real`); None: no check.
+
+    Returns
+    -------
+    tuple
+        The two items.
+
+    Raises
+    ------
+    ConfigError
+        The value is not a pair, or ``check`` refuses an item.
+
+    Examples
+    --------
+    >>> pair("band_hz", [10, 200], real)
+    (10.0, 200.0)
+    """
     if isinstance(value, str | bytes | dict) or not hasattr(value, "__len__") or len(value) != 2:
         raise ConfigError(f"{name} must be a pair of values, got {value!r}")
     return tuple(value) if check is None else tuple(check(f"{name}, item {i + 1}", v) for i, v in enumerate(value))
 
 
 def boolean(name: str, value) -> bool:
-    """``value`` if it is a bool (TOML ``true``/``false``), else a :class:`ConfigError`."""
+    """``value`` if it is a bool (TOML ``true``/``false``), else a :class:`ConfigError`.
+
+    Parameters
+    ----------
+    name : str
+        The setting's name, for the message.
+    value : object
+        The value given.
+
+    Returns
+    -------
+    bool
+        The value.
+
+    Raises
+    ------
+    ConfigError
+        The value is not a bool.
+    """
     if not isinstance(value, bool):
         raise ConfigError(f"{name} must be true or false, got {value!r}")
     return value
 
 
 def text(name: str, value, choices: Iterable[str] | None = None) -> str:
-    """``value`` if it is a string (and one of ``choices``), else a :class:`ConfigError`."""
+    """``value`` if it is a string (and one of ``choices``), else a :class:`ConfigError`.
+
+    Parameters
+    ----------
+    name : str
+        The setting's name, for the message.
+    value : object
+        The value given.
+    choices : iterable of str or None, optional
+        The allowed values; None: any string.
+
+    Returns
+    -------
+    str
+        The value.
+
+    Raises
+    ------
+    ConfigError
+        The value is not a string, or not one of ``choices`` (the nearest is suggested).
+
+    Examples
+    --------
+    >>> text("window", "hann", ["hann", "boxcar"])
+    'hann'
+    """
     if not isinstance(value, str):
         raise ConfigError(f"{name} must be a string, got {value!r}")
     if choices is not None:
@@ -131,7 +306,21 @@ def text(name: str, value, choices: Iterable[str] | None = None) -> str:
 
 
 def all_finite(name: str, value) -> None:
-    """Refuse NaN or inf anywhere in a nested structure of numbers, lists and tables."""
+    """Refuse NaN or inf anywhere in a nested structure of numbers, lists and tables.
+
+    Parameters
+    ----------
+    name : str
+        The structure's name; the message names the item by its path from it
+        (``name.key[i]``).
+    value : object
+        A number, or a dict, list or tuple of them, nested to any depth.
+
+    Raises
+    ------
+    ConfigError
+        A float in it is NaN or infinite.
+    """
     if isinstance(value, dict):
         for key, item in value.items():
             all_finite(f"{name}.{key}", item)
@@ -167,17 +356,88 @@ def _name(name: str, value, pattern: str, what: str, example: str) -> str:
 
 
 def identifier(name: str, value) -> str:
-    """``value`` if it is an identifier (a record or component name), else a :class:`ConfigError`."""
+    """``value`` if it is an identifier (a record or component name), else a :class:`ConfigError`.
+
+    Parameters
+    ----------
+    name : str
+        The setting's name, for the message.
+    value : object
+        The value given.
+
+    Returns
+    -------
+    str
+        The value.
+
+    Raises
+    ------
+    ConfigError
+        The value is not an identifier, or is longer than :data:`MAX_NAME_LENGTH`.
+
+    Examples
+    --------
+    >>> identifier("record name", "cone_mm")
+    'cone_mm'
+    """
     return _name(name, value, IDENTIFIER, "an identifier (a letter or _, then letters, digits and _)", "cone_mm")
 
 
 def class_path(name: str, value) -> str:
-    """``value`` if it is a Modelica class path (a model name), else a :class:`ConfigError`."""
+    """``value`` if it is a Modelica class path (a model name), else a :class:`ConfigError`.
+
+    Parameters
+    ----------
+    name : str
+        The setting's name, for the message.
+    value : object
+        The value given.
+
+    Returns
+    -------
+    str
+        The value.
+
+    Raises
+    ------
+    ConfigError
+        The value is not identifiers joined by ``.``, or a part is longer than
+        :data:`MAX_NAME_LENGTH`.
+
+    Examples
+    --------
+    >>> class_path("fmu", "Vibrator.Speaker")
+    'Vibrator.Speaker'
+    """
     what = "a Modelica class name (identifiers of letters, digits and _ joined by dots)"
     return _name(name, value, CLASS_PATH, what, "Vibrator.Speaker")
 
 
 def system_name(name: str, value) -> str:
-    """``value`` if it is a system name, else a :class:`ConfigError`."""
+    """``value`` if it is a system name, else a :class:`ConfigError`.
+
+    Parameters
+    ----------
+    name : str
+        The setting's name, for the message.
+    value : object
+        The value given.
+
+    Returns
+    -------
+    str
+        The value.
+
+    Raises
+    ------
+    ConfigError
+        The value is not words joined by single ``-`` or ``.``, or is longer than
+        :data:`MAX_NAME_LENGTH`.
+
+    Examples
+    --------
+    >>> system_name("name", "multisine-encoder")
+    'multisine-encoder'
+    """
     what = "a system name (words of letters, digits and _ joined by - or .)"
     return _name(name, value, SYSTEM_NAME, what, "multisine-encoder")

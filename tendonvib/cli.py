@@ -15,6 +15,14 @@ import importlib.util
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from tendonvib.cosim.system import System
+
+__all__ = ["EXTRAS", "build_parser", "console", "flag_message", "identify_flags", "main"]
 
 EXIT_FAILED_POINTS = 1  # a sweep that finished with failed points
 EXIT_ERROR = 2
@@ -82,12 +90,15 @@ def _run(args) -> int:
         from tendonvib.errors import ConfigError
 
         raise ConfigError("give a system: a TOML file or a ready system's name (see tendonvib run --list)")
+    load: Callable[..., System] = load_system
     if str(args.system).endswith(".ssp"):  # an SSP package (tendonvib.cosim.ssp)
-        from tendonvib.cosim.ssp import load_package as load_system
+        from tendonvib.cosim.ssp import load_package
+
+        load = load_package
     overrides = args.set + _rig_overrides(args)
-    system = load_system(args.system, overrides, duration_s=args.duration)
+    system = load(args.system, overrides, duration_s=args.duration)
     if quick() and system.duration_s > QUICK_RUN_S:
-        system = load_system(args.system, overrides, duration_s=QUICK_RUN_S)
+        system = load(args.system, overrides, duration_s=QUICK_RUN_S)
     from tendonvib.cosim.master import simulate
     from tendonvib.cosim.system import safe_file_name
 
@@ -121,7 +132,7 @@ def _rig_overrides(args) -> list[str]:
         if str(args.system).endswith(".ssp"):
             from tendonvib.cosim.ssp import package_config
 
-            load_config = lambda path: package_config(path)[0]  # noqa: E731
+            load_config = lambda name_or_path: package_config(name_or_path)[0]  # noqa: E731
         out += sensing_overrides(args.chain, load_config(args.system))
     return out
 
@@ -210,10 +221,11 @@ def _add_identify(sub, common) -> None:
     )
     p.add_argument(
         "--chain",
-        choices=("none", "analog", "digital"),
         default="none",
-        help="divide out the analog or digital double integrator of an integrated channel (parameters from the run "
-        "file, else the Modelica start values)",
+        metavar="{none,analog,digital,FILE.json}",
+        help="divide out the analog or digital double integrator of an integrated channel (the nominal chain: "
+        "parameters from the run file, else the Modelica start values), or the output's calibrated chain from a "
+        "chain file (tendonvib calibrate-chain; an integrated or the acceleration channel)",
     )
     _add_identify_settings(p)
     p.add_argument("--json", help="write the result as JSON")
@@ -243,7 +255,13 @@ def _add_identify_settings(p) -> None:
 
 def identify_flags() -> dict[str, str]:
     """Each Python name an identify error may give (a field of the settings, an argument of
-    :func:`~tendonvib.analysis.identify.identify`) -> its flag."""
+    :func:`~tendonvib.analysis.identify.identify`) -> its flag.
+
+    Returns
+    -------
+    dict
+        Python name -> flag of ``tendonvib identify`` (``"band_hz"`` -> ``"--band"``).
+    """
     import dataclasses
 
     from tendonvib.analysis.settings import IdentifySettings
@@ -264,7 +282,25 @@ def flag_message(message: str, flags: dict[str, str]) -> str:
     ``--no-delay``, ``periodic="no"`` -> ``--periodic no``; two joined by "and": one command
     line, ``--order 0 3 --delay``); inside parentheses, alone or in a
     list of names (``(band_hz, chain)``); or, for a name that is no English word (``band_hz``,
-    ``nperseg``), anywhere."""
+    ``nperseg``), anywhere.
+
+    Parameters
+    ----------
+    message : str
+        The library's error message.
+    flags : dict
+        Python name -> flag (as :func:`identify_flags` gives).
+
+    Returns
+    -------
+    str
+        The message with the flags in place of the names.
+
+    Examples
+    --------
+    >>> flag_message("band_hz=(1, 50) and delay=False", {"band_hz": "--band", "delay": "--delay"})
+    '--band 1 50 --no-delay'
+    """
     import re
 
     def assignment(match, first: int = 1) -> str:
@@ -415,6 +451,7 @@ def _bench(args) -> int:
 
 def _reproduce(args) -> int:
     require("plot")
+    require("sweeps")  # the encoder-mass sweep and the drawn rigs run on Dask
     from tendonvib.reproduction import reproduce
 
     reproduce(args.out, quick=args.quick or quick(), force=args.force)
@@ -505,7 +542,13 @@ def _add_force(parser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``tendonvib`` argument parser with its subcommands."""
+    """The ``tendonvib`` argument parser with its subcommands.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        Each subcommand's parsed arguments hold its handler as ``func``.
+    """
     from tendonvib import __version__
 
     common = argparse.ArgumentParser(add_help=False)
@@ -596,7 +639,29 @@ def _unraisable(hook):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``tendonvib`` console command; returns the exit code."""
+    """Entry point of the ``tendonvib`` console command; returns the exit code.
+
+    An error the user can cause (a :class:`~tendonvib.errors.TendonvibError`, an ``OSError``,
+    a missing optional extra) is printed as one line ``tendonvib: error: ...`` instead of raised,
+    unless ``--debug`` is given.
+
+    Parameters
+    ----------
+    argv : list of str or None, optional
+        The arguments after ``tendonvib`` (``["run", "small.toml", "--out", "r.h5"]``); None:
+        ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        0 on success, 1 for a sweep that finished with failed points, 2 for an error, 130 for
+        Ctrl-C.
+
+    Raises
+    ------
+    SystemExit
+        For ``--help``, ``--version`` and arguments the parser refuses (exit code 2).
+    """
     parser = build_parser()
     args, unknown = parser.parse_known_args(argv)
     if not getattr(args, "debug", False):
@@ -619,6 +684,7 @@ def main(argv: list[str] | None = None) -> int:
         extra = _extra_of(exc.name)
         if extra is None or getattr(args, "debug", False):
             raise
+        assert exc.name is not None  # a module of the extra
         print(
             f"tendonvib: error: {exc.name.partition('.')[0]} is not installed: install tendonvib[{extra}] "
             f"(from a clone: pip install -e '.[{extra}]')",

@@ -20,6 +20,19 @@ class                      built-in base       raised for
 =========================  ==================  =====================================================
 """
 
+__all__ = [
+    "ConfigError",
+    "FMUError",
+    "IdentificationError",
+    "MetricError",
+    "ModelicaExportError",
+    "OutputError",
+    "RecordingError",
+    "SaturationWarning",
+    "SimulationError",
+    "TendonvibError",
+]
+
 
 class TendonvibError(Exception):
     """Base class of all tendonvib errors."""
@@ -35,6 +48,10 @@ class RecordingError(TendonvibError, ValueError):
 
 class IdentificationError(TendonvibError, ValueError):
     """The data cannot support the model, or the fitted model is not credible."""
+
+    #: The refused fit, a :class:`tendonvib.analysis.fit.FitResult`, where a fit was refused (set
+    #: by the raiser; absent otherwise). Not imported here: errors is the bottom layer.
+    fit: object
 
 
 class OutputError(TendonvibError, OSError):

@@ -28,11 +28,45 @@ from pathlib import Path
 
 from tendonvib.errors import ConfigError, OutputError
 
+__all__ = [
+    "atomic_output",
+    "atomic_outputs",
+    "check_distinct",
+    "check_folder",
+    "check_output",
+    "lock_path",
+    "os_reason",
+    "output_lock",
+    "publish",
+    "remove_empty_folders",
+    "to_json",
+    "write_json",
+    "write_text",
+]
+
 
 def os_reason(exc: BaseException) -> str:
-    """The short reason of an OS error (``No space left on device``), for one-line messages."""
-    if getattr(exc, "errno", None):
-        return os.strerror(exc.errno)
+    """The short reason of an OS error (``No space left on device``), for one-line messages.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The error; its ``errno`` when it has one, else the first line of its text.
+
+    Returns
+    -------
+    str
+        The reason.
+
+    Examples
+    --------
+    >>> import errno
+    >>> os_reason(OSError(errno.ENOSPC, "ignored"))
+    'No space left on device'
+    """
+    code = getattr(exc, "errno", None)
+    if code:
+        return os.strerror(code)
     text = str(exc).strip()
     return text.splitlines()[0] if text else type(exc).__name__
 
@@ -61,7 +95,23 @@ def check_parents(path: Path) -> None:
 
 
 def check_folder(path: Path | str) -> Path:
-    """Refuse an output folder that is a file or lies below one."""
+    """Refuse an output folder that is a file or lies below one.
+
+    Parameters
+    ----------
+    path : Path or str
+        The output folder (it need not exist).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    OutputError
+        ``path``, or the nearest existing path above it, is a file.
+    """
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise OutputError(f"{path} is a file; give a folder")
@@ -70,7 +120,18 @@ def check_folder(path: Path | str) -> Path:
 
 
 def check_distinct(outputs: dict[str, Path | str | None]) -> None:
-    """Refuse two options (``{"--json": path, ...}``, None for one not given) naming one file."""
+    """Refuse two options naming one file.
+
+    Parameters
+    ----------
+    outputs : dict
+        Option -> output path (``{"--json": path, ...}``), None for an option not given.
+
+    Raises
+    ------
+    ConfigError
+        Two options resolve to the same file.
+    """
     seen: dict[Path, str] = {}
     for option, path in outputs.items():
         if path is None:
@@ -84,7 +145,25 @@ def check_distinct(outputs: dict[str, Path | str | None]) -> None:
 def check_output(path: Path | str, force: bool = False) -> Path:
     """Refuse to write ``path`` if something that is not a regular file or a symbolic link is
     there (a folder, a device, a FIFO, a socket: even with ``force``), or if it exists and
-    ``force`` is not given."""
+    ``force`` is not given.
+
+    Parameters
+    ----------
+    path : Path or str
+        The output file.
+    force : bool, optional
+        Allow replacing an existing regular file or symbolic link.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    OutputError
+        ``path`` cannot be written, or exists and ``force`` is not given.
+    """
     path = Path(path)
     if not path.name:
         raise OutputError(f"{path} is a folder; give a file name")
@@ -106,7 +185,23 @@ def check_output(path: Path | str, force: bool = False) -> Path:
 
 
 def lock_path(path: Path | str) -> Path:
-    """The lock file of an output ``path`` (a file or a folder): ``.<name>.lock`` beside it."""
+    """The lock file of an output ``path`` (a file or a folder): ``.<name>.lock`` beside it.
+
+    Parameters
+    ----------
+    path : Path or str
+        The output file or folder.
+
+    Returns
+    -------
+    Path
+        The lock file's path.
+
+    Examples
+    --------
+    >>> lock_path("results/run.h5").as_posix()
+    'results/.run.h5.lock'
+    """
     path = Path(path)
     return path.with_name(f".{path.name}.lock")
 
@@ -118,6 +213,21 @@ def output_lock(path: Path | str) -> Iterator[Path]:
 
     The lock is an advisory ``flock`` on ``.<name>.lock`` beside ``path``, removed on release
     (a killed process leaves the file, whose lock the kernel has already released).
+
+    Parameters
+    ----------
+    path : Path or str
+        The output file or folder.
+
+    Yields
+    ------
+    Path
+        The lock file (:func:`lock_path`).
+
+    Raises
+    ------
+    OutputError
+        Another process holds the lock, or the lock file cannot be made.
     """
     path = Path(path)
     lock = lock_path(path)
@@ -171,6 +281,23 @@ def atomic_output(path: Path | str, force: bool = False) -> Iterator[Path]:
     KeyboardInterrupt) the temporary file is removed and ``path`` is exactly as it was. OS
     errors (a read-only folder, a full disk) become one :class:`~tendonvib.errors.OutputError`
     naming the file.
+
+    Parameters
+    ----------
+    path : Path or str
+        The output file.
+    force : bool, optional
+        Allow replacing an existing regular file or symbolic link.
+
+    Yields
+    ------
+    Path
+        The temporary file to write.
+
+    Raises
+    ------
+    OutputError
+        ``path`` is refused by :func:`check_output`, is locked, or cannot be written.
     """
     with atomic_outputs([path], force) as (tmp,):
         yield tmp
@@ -193,7 +320,18 @@ def _glob_escape(name: str) -> str:
 def publish(pairs: list[tuple[Path, Path]]) -> None:
     """Move each complete temporary file onto its target, all or none: a target to be replaced
     is first kept under a second name (a hard link), and if any move fails, every target is put
-    back as it was before the error is raised (one :class:`~tendonvib.errors.OutputError`)."""
+    back as it was before the error is raised (one :class:`~tendonvib.errors.OutputError`).
+
+    Parameters
+    ----------
+    pairs : list of (Path, Path)
+        (complete temporary file, its target) for each output.
+
+    Raises
+    ------
+    OutputError
+        A move failed; every target is as it was.
+    """
     done: list[tuple[Path, Path | None]] = []
     try:
         for tmp, target in pairs:
@@ -246,7 +384,25 @@ def _roll_back(done: list[tuple[Path, Path | None]]) -> None:
 def atomic_outputs(paths: list[Path | str], force: bool = False) -> Iterator[list[Path]]:
     """:func:`atomic_output` for several files that belong together (a JSON result and its
     figure, a set of FMUs): all are checked and locked first, written to temporary files, and
-    renamed into place together by :func:`publish` only when the block succeeds."""
+    renamed into place together by :func:`publish` only when the block succeeds.
+
+    Parameters
+    ----------
+    paths : list of Path or str
+        The output files.
+    force : bool, optional
+        Allow replacing existing regular files or symbolic links.
+
+    Yields
+    ------
+    list of Path
+        The temporary files to write, in the order of ``paths``.
+
+    Raises
+    ------
+    OutputError
+        An output is refused by :func:`check_output`, is locked, or cannot be written.
+    """
     targets = [check_output(path, force) for path in paths]
     with ExitStack() as stack:
         for target in sorted(targets):
@@ -270,19 +426,63 @@ def atomic_outputs(paths: list[Path | str], force: bool = False) -> Iterator[lis
             names = ", ".join(map(str, targets))
             raise OutputError(f"cannot write {names}: {os_reason(exc)}") from None
         finally:
-            for tmp in temps:
-                tmp.unlink(missing_ok=True)
+            for temp in temps:
+                temp.unlink(missing_ok=True)
 
 
 def write_text(text: str, path: Path | str, force: bool = False) -> Path:
-    """Write a text file atomically (UTF-8)."""
+    """Write a text file atomically (UTF-8).
+
+    Parameters
+    ----------
+    text : str
+        The content.
+    path : Path or str
+        The output file.
+    force : bool, optional
+        Allow replacing an existing file.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    OutputError
+        As :func:`atomic_output`.
+    """
     with atomic_output(path, force) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
 
 
 def to_json(data) -> str:
-    """Strict JSON text: NaN and inf are refused (they are not JSON), numpy scalars are converted."""
+    """Strict JSON text: NaN and inf are refused (they are not JSON), numpy scalars are converted.
+
+    Parameters
+    ----------
+    data : object
+        JSON-serialisable data; numpy scalars and arrays are converted by their ``tolist``.
+
+    Returns
+    -------
+    str
+        The JSON text, indented by 2, ending in a newline.
+
+    Raises
+    ------
+    OutputError
+        ``data`` holds NaN or inf.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> print(to_json({"gain": np.float64(2.5)}), end="")
+    {
+      "gain": 2.5
+    }
+    """
 
     def default(value):
         if hasattr(value, "tolist"):
@@ -296,7 +496,27 @@ def to_json(data) -> str:
 
 
 def write_json(data, path: Path | str, force: bool = False) -> Path:
-    """Write ``data`` as strict JSON, atomically."""
+    """Write ``data`` as strict JSON, atomically.
+
+    Parameters
+    ----------
+    data : object
+        JSON-serialisable data (see :func:`to_json`).
+    path : Path or str
+        The output file.
+    force : bool, optional
+        Allow replacing an existing file.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    OutputError
+        ``data`` holds NaN or inf, or as :func:`atomic_output`.
+    """
     return write_text(to_json(data), path, force)
 
 
@@ -304,7 +524,13 @@ def remove_empty_folders(folders: Iterable[Path | str]) -> None:
     """Remove ``folders`` (an iterable of paths, innermost first) while each is empty: the first
     that cannot be removed (it holds something, is gone, or may not be removed) ends the walk,
     silently, and nothing in or above it is touched. For undoing the folders a failed call
-    created: a folder that holds a file, another process's included, is never removed."""
+    created: a folder that holds a file, another process's included, is never removed.
+
+    Parameters
+    ----------
+    folders : iterable of Path or str
+        The folders, innermost first.
+    """
     for folder in dict.fromkeys(Path(f) for f in folders):
         try:
             folder.rmdir()

@@ -17,6 +17,8 @@ import signal
 import threading
 from collections.abc import Iterator
 
+__all__ = ["check", "deferred", "from_interrupt", "in_main_thread"]
+
 _pending: list[int] = []  # the Ctrl-C noted and not yet raised
 
 
@@ -33,7 +35,31 @@ def check() -> None:
 
 
 def from_interrupt(exc: BaseException | None) -> bool:
-    """Whether ``exc`` is, or was raised while handling or because of, a KeyboardInterrupt."""
+    """Whether ``exc`` is, or was raised while handling or because of, a KeyboardInterrupt.
+
+    Parameters
+    ----------
+    exc : BaseException or None
+        The exception; its ``__cause__`` and ``__context__`` chain is followed.
+
+    Returns
+    -------
+    bool
+        True if a KeyboardInterrupt is in the chain.
+
+    Examples
+    --------
+    >>> try:
+    ...     try:
+    ...         raise KeyboardInterrupt
+    ...     except KeyboardInterrupt:
+    ...         raise SystemError("nlpsol failed")
+    ... except SystemError as exc:
+    ...     from_interrupt(exc)
+    True
+    >>> from_interrupt(ValueError())
+    False
+    """
     seen = set()
     while exc is not None and id(exc) not in seen:
         if isinstance(exc, KeyboardInterrupt):
@@ -48,8 +74,19 @@ def deferred(*, drop: bool = False) -> Iterator[None]:
     """Note Ctrl-C during the block instead of raising it there (see the module docstring).
 
     An exception that an interrupt caused (CasADi's ``SystemError``), or any exception while a
-    Ctrl-C is pending, becomes a KeyboardInterrupt. ``drop``: a Ctrl-C during the block is
-    dropped, even a second one (for the last renames that publish a complete output).
+    Ctrl-C is pending, becomes a KeyboardInterrupt.
+
+    Parameters
+    ----------
+    drop : bool, optional
+        A Ctrl-C during the block is dropped, even a second one (for the last renames that
+        publish a complete output).
+
+    Raises
+    ------
+    KeyboardInterrupt
+        At the block's end for a Ctrl-C noted during it (unless ``drop``), or in place of an
+        exception an interrupt caused.
     """
     previous = signal.getsignal(signal.SIGINT)
     if not callable(previous) or not in_main_thread():

@@ -9,12 +9,30 @@ import sys
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
+__all__ = ["PACKAGES", "machine", "versions"]
+
 #: The packages whose versions a result names.
 PACKAGES = ("tendonvib", "fmpy", "numpy", "scipy", "casadi", "pymoca", "control", "h5py")
 
 
 def versions(packages: tuple[str, ...] = PACKAGES) -> dict[str, str]:
-    """Python's version and each package's (``"absent"`` where it is not installed)."""
+    """Python's version and each package's (``"absent"`` where it is not installed).
+
+    Parameters
+    ----------
+    packages : tuple of str, optional
+        The distribution names (default :data:`PACKAGES`).
+
+    Returns
+    -------
+    dict
+        ``"python"`` and each package -> version string.
+
+    Examples
+    --------
+    >>> versions(("no-such-package-here",))["no-such-package-here"]
+    'absent'
+    """
     out = {"python": sys.version.split()[0]}
     for pkg in packages:
         try:
@@ -25,7 +43,13 @@ def versions(packages: tuple[str, ...] = PACKAGES) -> dict[str, str]:
 
 
 def machine() -> dict:
-    """CPU model, CPU count, Python and platform: where the figures were measured."""
+    """CPU model, CPU count, Python and platform: where the figures were measured.
+
+    Returns
+    -------
+    dict
+        ``cpu`` (model name), ``cores`` (count), ``python`` (version) and ``platform``.
+    """
     cpu = platform.processor() or "unknown"
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():

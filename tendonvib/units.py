@@ -28,8 +28,11 @@ import functools
 import re
 import sys
 from dataclasses import dataclass
+from typing import overload
 
 from tendonvib.errors import ConfigError
+
+__all__ = ["Unit", "check_kind", "check_quantity", "parse_unit", "prefixed", "scale_between", "user_unit"]
 
 #: The pint units read, with any of :data:`PREFIXES`; and those read only as they are.
 SI_UNITS = frozenset(
@@ -64,9 +67,11 @@ _POWERS = "⁰¹²³⁴⁵⁶⁷⁸⁹"
 
 @dataclass(frozen=True)
 class Unit:
-    """A parsed unit.
+    """A parsed unit (made by :func:`parse_unit`).
 
-    Attributes
+    The parameters are kept as attributes of the same names.
+
+    Parameters
     ----------
     kind : str
         ``"time"``, ``"length"``, ``"velocity"``, ``"acceleration"``, ``"voltage"``, ``"force"``,
@@ -76,7 +81,7 @@ class Unit:
         SI value of one unit (s, m, m/s, m/s², V, ...); 1 when no unit is given.
     name : str
         Canonical spelling (``"mm"``, ``"m/s²"``, ``"g"``, ``"in/s²"``, ``"V"``), ``""`` for none.
-    length : str
+    length : str, optional
         The length unit of K: for an acceleration or a velocity, that of its numerator (``"m"``
         for g and m/s², ``"mm"`` for mm/s², ``"in"`` for in/s²); for a length, the length itself.
     """
@@ -210,6 +215,11 @@ def _parsed(text: str) -> Unit:
 def parse_unit(text: str | None) -> Unit:
     """Read a unit string (see the module docstring).
 
+    Parameters
+    ----------
+    text : str or None
+        The unit as written (``"mm/s²"``, ``"m/s2"``, ``"[V]"``); None or blank for no unit.
+
     Returns
     -------
     Unit
@@ -219,6 +229,13 @@ def parse_unit(text: str | None) -> Unit:
     ------
     ConfigError
         For a unit that is not one of those read, naming it.
+
+    Examples
+    --------
+    >>> parse_unit("mm/s^2")
+    Unit(kind='acceleration', to_si=0.001, name='mm/s²', length='mm')
+    >>> parse_unit("g").to_si
+    9.80665
     """
     if not text or not str(text).strip():
         return Unit("unknown", 1.0, "")
@@ -226,13 +243,54 @@ def parse_unit(text: str | None) -> Unit:
 
 
 def check_kind(option: str, unit: Unit, allowed: tuple[str, ...]) -> None:
-    """Refuse a unit of the wrong kind for ``option`` (no unit passes)."""
+    """Refuse a unit of the wrong kind for ``option`` (no unit passes).
+
+    Parameters
+    ----------
+    option : str
+        The option or setting the unit was given by, for the message.
+    unit : Unit
+        The unit.
+    allowed : tuple of str
+        The kinds allowed (``"length"``, ``"acceleration"``, ...).
+
+    Raises
+    ------
+    ConfigError
+        The unit is known and of another kind.
+    """
     if unit.known and unit.kind not in allowed:
         raise ConfigError(f"{option} {unit.name!r} is a unit of {unit.kind}; expected a {' or '.join(allowed)} unit")
 
 
+@overload
+def user_unit(option: str, text: str) -> Unit: ...
+@overload
+def user_unit(option: str, text: None) -> None: ...
+@overload
+def user_unit(option: str, text: str | None) -> Unit | None: ...
+
+
 def user_unit(option: str, text: str | None) -> Unit | None:
-    """A unit given as an option (``option`` names it): it must be one of those read."""
+    """A unit given as an option: it must be one of those read.
+
+    Parameters
+    ----------
+    option : str
+        The option's name (``"--input-unit"``), for the message.
+    text : str or None
+        The unit given; None when the option was not given.
+
+    Returns
+    -------
+    Unit or None
+        The unit, or None when ``text`` is None.
+
+    Raises
+    ------
+    ConfigError
+        The unit is not one of those read; the message starts with ``option``.
+    """
     if text is None:
         return None
     try:
@@ -257,7 +315,26 @@ def _quantity(text: str, where: str):
 
 def check_quantity(where: str, text: str) -> str:
     """``text`` if it is a positive quantity in a unit of those read (``"1 V/mm"``), else a
-    ConfigError naming ``where``."""
+    ConfigError naming ``where``.
+
+    Parameters
+    ----------
+    where : str
+        The setting's name, for the message.
+    text : str
+        A number and a unit.
+
+    Returns
+    -------
+    str
+        ``text``.
+
+    Raises
+    ------
+    ConfigError
+        ``text`` is not a number and a unit, the unit is not one of those read, or the number
+        is not positive and finite.
+    """
     _quantity(text, where)
     return text
 
@@ -266,8 +343,34 @@ def scale_between(source: str, target: str, sensitivity: str | None = None) -> f
     """The factor that turns a value in ``source`` units into ``target`` units, or None if no
     factor does (their dimensions differ).
 
-    ``sensitivity`` (``"1 V/mm"``: source units per unit of the quantity measured) relates a
-    source of another kind, such as a transducer's volts, to the quantity in ``target``.
+    Parameters
+    ----------
+    source : str
+        The unit of the values.
+    target : str
+        The unit wanted.
+    sensitivity : str or None, optional
+        A quantity (``"1 V/mm"``: source units per unit of the quantity measured) that relates
+        a source of another kind, such as a transducer's volts, to the quantity in ``target``.
+
+    Returns
+    -------
+    float or None
+        Target units per source unit, or None.
+
+    Raises
+    ------
+    ConfigError
+        ``sensitivity`` is not a positive quantity in a unit of those read.
+
+    Examples
+    --------
+    >>> scale_between("mm", "m")
+    0.001
+    >>> scale_between("V", "mm", "2 V/mm")
+    0.5
+    >>> scale_between("V", "m") is None
+    True
     """
     ureg = _registry()
     quantity = ureg.Quantity(1.0, _registry().parse_units(_pint_text(source)))
@@ -281,7 +384,26 @@ def scale_between(source: str, target: str, sensitivity: str | None = None) -> f
 
 def prefixed(unit: str, factor: float) -> str | None:
     """The unit whose values are ``factor`` times those in ``unit`` when ``unit`` is one unit of
-    :data:`SI_UNITS` without a prefix (``m`` and 1000: ``mm``; ``V`` and 1e-3: ``kV``), else None."""
+    :data:`SI_UNITS` without a prefix (``m`` and 1000: ``mm``; ``V`` and 1e-3: ``kV``), else None.
+
+    Parameters
+    ----------
+    unit : str
+        The unit.
+    factor : float
+        The ratio of the new values to those in ``unit``.
+
+    Returns
+    -------
+    str or None
+        The prefixed unit's symbol, or None (``unit`` is prefixed, not one SI unit, or no
+        prefix of :data:`PREFIXES` gives ``factor``).
+
+    Examples
+    --------
+    >>> prefixed("m", 1000), prefixed("V", 1e-3), prefixed("mm", 1000)
+    ('mm', 'kV', None)
+    """
     parsed = parse_unit(unit)
     items = _items(_registry().parse_units(_pint_text(unit)))
     if len(items) != 1 or items[0][1] != 1:

@@ -5,7 +5,8 @@ from benchmarks import report
 
 def fake_result(**costs) -> dict:
     """A result with the given costs per macro step (µs) by route id, and everything a report needs."""
-    base = {"tendonvib": 1.5, "tendonvib-337hz": 1.5, "c-floor": 1.0, "fmpy-loop": 50.0, "libcosim": 45.0}
+    base = {"tendonvib": 1.5, "tendonvib-drawn-rig": 1.8, "tendonvib-337hz": 1.5, "c-floor": 1.0, "fmpy-loop": 50.0,
+            "libcosim": 45.0}  # fmt: skip
     base.update(costs)
     runs = {"fmus": "4", "coupling": "exact", "daq": "DAQ", "chain": "digital", "recording": "HDF5"}
     rows = []

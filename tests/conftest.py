@@ -9,7 +9,8 @@ Scheduling on several workers (``pytest -n auto --dist loadgroup``): the tests o
 one worker, in order, so that a file's module fixtures are made once; a test marked ``spread``
 (independent of its file's module fixtures) is a unit of its own, so that long cases of one file
 run side by side. Units that hold a test marked ``slow`` start first, so that no long unit is
-left to run alone at the end.
+left to run alone at the end; among them, those whose ``slow`` mark gives the CPU time of the
+unit (``pytest.mark.slow(cpu_s=...)``, measured on 2 CPUs) start longest first, then the others.
 """
 
 import os
@@ -27,16 +28,24 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
+def _declared_cpu_s(group: list) -> float:
+    """The largest CPU time (s) a ``slow(cpu_s=...)`` mark of the group's tests declares, 0 if none."""
+    return max((mark.kwargs.get("cpu_s", 0.0) for item in group for mark in item.iter_markers("slow")), default=0.0)
+
+
 def pytest_collection_modifyitems(items):
     """One xdist group per file (per test for ``spread`` tests), the groups holding a ``slow``
-    test first, each group's tests in their order."""
+    test first (the longest declared first), each group's tests in their order."""
     groups: dict[str, list] = {}
     for item in items:
         name = item.nodeid if item.get_closest_marker("spread") else item.module.__name__
         if item.config.pluginmanager.hasplugin("xdist") and item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(name))
         groups.setdefault(name, []).append(item)
-    ordered = sorted(groups.values(), key=lambda group: not any(i.get_closest_marker("slow") for i in group))
+    ordered = sorted(
+        groups.values(),
+        key=lambda group: (not any(i.get_closest_marker("slow") for i in group), -_declared_cpu_s(group)),
+    )
     items[:] = [item for group in ordered for item in group]
 
 

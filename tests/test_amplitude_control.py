@@ -68,15 +68,15 @@ def passband(fmus, overrides):
 def test_sensing_response_against_the_circuit_and_the_cascade(fmus):
     """S(f) = C(j w) / C_pb (j w)^2 D(z), 10-200 Hz, with the gain stage at 1 and with a changed
     anti-alias capacitor; the board's declared sensitivity is the pass-band gain (1e-12).
-    Tolerance 1e-7: the cascade's second-order sections match their prototype to 4e-10 from 1 Hz
-    up (test_digital_integrator), and the conditioning FMU's exact linearisation differs from the
-    ideal-op-amp formulas by a constant factor of 3.8e-8 (measured, the same at every frequency)."""
+    Tolerance 1e-10 (measured 1.2e-12): the rounding of the cascade's stored coefficients, which
+    match their prototype to 4e-10 from 1 Hz up at the lowest corners (test_digital_integrator)
+    and far closer at 1 Hz from 10 Hz up; the circuit's formulas are those of analytic.py."""
     f = np.linspace(10.0, 200.0, 40)
     s = 2j * np.pi * f
     for overrides in (UNITY, UNITY | {"C_lp_f": 2 * 6.3662e-9}):
         sensing = DigitalSensing(FS, 0.02, conditioning=overrides)
         expected = cone_channel(fmus, overrides)(s) / passband(fmus, overrides) * s**2 * cascade(f)
-        np.testing.assert_allclose(sensing.response(f), expected, rtol=1e-7)
+        np.testing.assert_allclose(sensing.response(f), expected, rtol=1e-10)
         assert adc_sensitivity(overrides) == pytest.approx(passband(fmus, overrides), rel=1e-12)
     # the anti-alias low-pass matters: 7 % and 19 degrees at 100 Hz for the whole chain
     S100 = DigitalSensing(FS, 0.02, conditioning=UNITY).response([100.0])[0]
@@ -166,7 +166,7 @@ def test_steady_state_on_a_linear_load_is_the_sampled_data_fixed_point(fmus, f_h
     prediction is 1 up to the base's motion (2e-4 at 25 Hz, +0.4 % at 100 Hz); with the wrong one
     it is 0.985 / -5.6 degrees at 25 Hz and 0.844 / -16.9 degrees at 100 Hz. Tolerance 1e-5 and
     1e-3 degree: the coupling is exact for the linear parts and the residual nonlinearity of the
-    smoothed contact is below 1e-4 of the swing's effect (measured agreement: 1e-7, 1e-6 degree).
+    smoothed contact is below 1e-4 of the swing's effect (measured agreement: 6e-8, 2.3e-6 degree).
     """
     X = 1e-4
     model_conditioning = UNITY | ({"C_lp_f": 2 * 6.3662e-9} if wrong_sensing else {})
@@ -184,8 +184,8 @@ def test_steady_state_on_a_linear_load_is_the_sampled_data_fixed_point(fmus, f_h
 
 def test_fixed_point_does_not_depend_on_the_model(fmus):
     """A model with 1.5x the gain, 1.7x the damping and a 26 % higher natural frequency reaches the
-    same steady state (tolerance 1e-5, the fixed point's, see above): the model sets the start and
-    the path, the sensing sets the end point."""
+    same steady state (tolerance 1e-5, the fixed point's, see above; measured 1.3e-8): the model
+    sets the start and the path, the sensing sets the end point."""
     X, f = 1e-4, 60.0
     profile = {"times_s": [0.0, 1.0], "freqs_hz": [f, f]}
     wrong = {"K_m_per_V": -1.0e-3, "zeta": 0.3, "wn_rad_s": 300.0}

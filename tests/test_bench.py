@@ -129,6 +129,11 @@ def test_targets_are_judged_from_the_figures():
     assert math.isclose(slow["c-floor"]["measured"], 2.5)
     assert slow["fmpy-loop"]["met"] is True  # 20x exactly
     assert math.isclose(slow["libcosim"]["measured"], 18.0) and slow["libcosim"]["met"] is False
+    # the drawn rig against the ideal one, both from this run: 1.2x met, 1.4x missed
+    assert math.isclose(by_id(fake_result())["drawn-rig"]["measured"], 1.2)
+    noisy = by_id(fake_result(**{"tendonvib-drawn-rig": 2.1}))["drawn-rig"]
+    assert math.isclose(noisy["measured"], 1.4) and noisy["met"] is False
+    assert by_id(fake_result(**{"tendonvib-drawn-rig": 2.1, "tendonvib": 2.0}))["drawn-rig"]["met"] is True
     # libcosim as a user runs it: the diagnostics without its thread pool or with the nominal step do not count
     shipped = by_id(fake_result(**{"libcosim-inline": 3.0, "libcosim-same-fmu-work": 1.5}))["libcosim"]
     assert math.isclose(shipped["measured"], 30.0) and shipped["met"] is True
@@ -140,10 +145,11 @@ def test_targets_are_judged_from_the_figures():
     assert math.isclose(rows["sweep-2-workers"]["measured"], 1.79)
     # a route that did not run leaves its target unmeasured, not missed
     gone = copy.deepcopy(ok)
-    gone["routes"] = [r for r in gone["routes"] if r["id"] != "c-floor"]
+    gone["routes"] = [r for r in gone["routes"] if r["id"] not in ("c-floor", "tendonvib-drawn-rig")]
     del gone["memory"]
     rows = by_id(gone)
     assert rows["c-floor"]["met"] is None and rows["memory"]["met"] is None and missed(gone) == []
+    assert rows["drawn-rig"]["met"] is None and "the drawn-rig route did not run" in rows["drawn-rig"]["detail"]
     lines = missed(fake_result(**{"fmpy-loop": 15.0}))
     assert len(lines) == 1 and lines[0].startswith("at least 20x faster than the plain fmpy loop: measured 10 x")
 
@@ -152,6 +158,7 @@ def test_markdown_and_readme_block(tmp_path):
     result = fake_result(**{"c-floor": 0.5})
     text = format_markdown(result)
     assert "| within 2x the C floor | 3 x | **no** |" in text
+    assert "| drawn rig at most 1.3x the ideal rig | 1.2 x | yes |" in text
     assert "test CPU" in text and "µs per macro step" in text
     readme = tmp_path / "README.md"
     readme.write_text(f"# x\n\n## Speed\n\nprose\n\n{report.BEGIN}\nold table\n{report.END}\n\n## Next\n")
@@ -216,8 +223,10 @@ def test_benchmark_runs_every_route_and_reports_finite_figures():
     assert rows["fmpy-loop"]["stiff_rod"].startswith("diverges at t = ")
     assert result["system"]["daq_rate_hz"] == 20000.0 and result["machine"]["cores"] >= 1
     assert {t["id"] for t in result["targets"]} == {
-        "rigid-rod", "c-floor", "fmpy-loop", "libcosim", "memory", "sweep-1-worker", "sweep-2-workers"
+        "rigid-rod", "drawn-rig", "c-floor", "fmpy-loop", "libcosim", "memory", "sweep-1-worker", "sweep-2-workers"
     }  # fmt: skip
+    drawn = {t["id"]: t for t in result["targets"]}["drawn-rig"]
+    assert rows["tendonvib-drawn-rig"]["wall_s_median"] > 0 and drawn["measured"] > 0
     if "skipped" not in result["libcosim"]:
         fastest = result["libcosim"]["fastest"]
         assert result["libcosim"]["configurations"][fastest] == min(result["libcosim"]["configurations"].values())

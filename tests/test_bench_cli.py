@@ -36,13 +36,14 @@ def one_line_error(proc) -> str:
 
 def test_check_names_every_missed_target(tmp_path):
     result = tmp_path / "fake.json"
-    result.write_text(json.dumps(fake_result(**{"c-floor": 0.5, "fmpy-loop": 15.0})))
+    result.write_text(json.dumps(fake_result(**{"c-floor": 0.5, "fmpy-loop": 15.0, "tendonvib-drawn-rig": 2.4})))
     proc = bench("--from", result, "--check", cwd=tmp_path)
     assert proc.returncode == 1, proc.stderr
     missed = [line for line in proc.stderr.splitlines() if line.startswith(PREFIX + "target missed: ")]
-    assert len(missed) == 2, proc.stderr
-    assert "within 2x the C floor: measured 3 x, target <= 2 x" in missed[0]
-    assert "at least 20x faster than the plain fmpy loop: measured 10 x" in missed[1]
+    assert len(missed) == 3, proc.stderr
+    assert "drawn rig at most 1.3x the ideal rig: measured 1.6 x, target <= 1.3 x" in missed[0]
+    assert "within 2x the C floor: measured 3 x, target <= 2 x" in missed[1]
+    assert "at least 20x faster than the plain fmpy loop: measured 10 x" in missed[2]
     assert "| within 2x the C floor | 3 x | **no** |" in proc.stdout
 
 

@@ -93,7 +93,7 @@ def test_loop_equals_the_sampled_data_reference(fmus, update_periods):
     an integral (Ti = 4 ms, too short to go unstable in 0.15 s): the cone's trajectory matches the
     reference loop within 1e-6 of its peak, updating every period and every 10th (measured 8e-8:
     the coupling is exact for the linear FMUs, and the conditioning FMU and the ideal-op-amp
-    formulas differ by a constant 3.8e-8, see test_amplitude_control)."""
+    formulas differ by a constant 3.8e-8, see test_rig)."""
     n = int(0.15 * FS)
     config = {
         "name": "pid",

@@ -59,27 +59,28 @@ def system_with_conditioning(coupling_name: str, step_s: float, f_max_hz: float 
 
 
 def test_exact_coupling_matches_the_monolithic_model_from_1_to_1000_hz(fmus):
-    """Split speaker + slide + conditioning: within 0.1 % and 0.1 degree of the monolithic model
+    """Split speaker + slide + conditioning: within 2e-6 and 1e-4 degree of the monolithic model
     at every multisine line from 1.2 to 1000 Hz, positions and accelerations alike.
 
     Measured: 2e-8 and 1e-6 degree (the exponential Euler step is the exact ZOH solution of the
-    coupled linear system; what remains is rounding). The bound is the accuracy the coupling
-    must reach; it is 5e4 times what is achieved so that it speaks only of the coupling, not of
-    rounding in the reference's discretisation.
+    coupled linear system; what remains is rounding, of the stiff rod's matrix exponentials here
+    and in the reference's c2d, relative to the smallest responses). The bound is 100 times that,
+    so that any approximation in the coupling shows.
     """
     run = simulate(system_with_conditioning("exact", T))
     lines = np.arange(2, 1639) / (PERIOD * T)  # 1.22 ... 1000.1 Hz
     reference = monolithic_response(fmus, lines)
     for name, H in measured_frf(run, lines).items():
         ratio = H / reference[name]
-        assert np.max(np.abs(np.abs(ratio) - 1)) < 1e-3, name
-        assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 0.1, name
+        assert np.max(np.abs(np.abs(ratio) - 1)) < 2e-6, name
+        assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 1e-4, name
 
 
 def test_a_parameter_changed_during_the_run_keeps_the_coupling_exact(fmus):
     """A [[changes]] entry sets the slide's friction to twice its value at 0.1 s; the coupling is
     linearised again, so the steady state after it matches the monolithic model with the new
-    value to the same 1e-3 / 0.1 degree (measured: 2e-8)."""
+    value to 1e-7 and 1e-6 degree (rounding, as above, over 1.2-100 Hz: measured 7e-10 and
+    1.1e-8 degree)."""
     system = system_with_conditioning("exact", T, f_max_hz=100.0)
     d_new = 2 * start_values(fmus["Vibrator.EncoderSlide"])["d_slide"]
     changed = load_system(
@@ -94,14 +95,15 @@ def test_a_parameter_changed_during_the_run_keeps_the_coupling_exact(fmus):
     reference = monolithic_response(fmus, lines, {"d_slide": d_new})
     for name, H in measured_frf(run, lines).items():
         ratio = H / reference[name]
-        assert np.max(np.abs(np.abs(ratio) - 1)) < 1e-3, name
-        assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 0.1, name
+        assert np.max(np.abs(np.abs(ratio) - 1)) < 1e-7, name
+        assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 1e-6, name
 
 
 def test_start_at_the_static_equilibrium_under_a_preload():
     """physics.start = "equilibrium": the tip pressed on the tissue starts at rest where the
     suspension and the base mount carry the contact force F, x = F (1/k_susp + 1/k_mount), and
-    stays there with the DAC at 0 V (to 1e-9 of the deflection); F is the preload to 1e-6 (the
+    stays there with the DAC at 0 V (to 5e-13 of the deflection: rounding, measured 5e-15); F is
+    the preload to 1e-6 (the
     contact law's smoothing shifts it by 1e-7); a start at rest takes a kick instead."""
     from tendonvib.cosim.fmu_component import FMUComponent
     from tendonvib.fmus import build_fmu
@@ -121,7 +123,7 @@ def test_start_at_the_static_equilibrium_under_a_preload():
     f_pre = FMUComponent("load", build_fmu("Vibrator.TissueLoad")).start_values["F_pre"]
     run = simulate(load_system(config))
     expected = run["F"][0] * (1 / speaker["k_susp"] + 1 / speaker["k_mount"])
-    np.testing.assert_allclose(run["x"], expected, rtol=1e-9)
+    np.testing.assert_allclose(run["x"], expected, rtol=5e-13)
     np.testing.assert_allclose(run["F"], -f_pre, rtol=1e-6)
     kicked = simulate(load_system(config | {"physics": {"start": "rest"}}))
     assert np.ptp(kicked["x"]) > 0.5 * abs(expected)

@@ -29,14 +29,14 @@ def check(Y, a, theta, label, mag_tol, phase_tol_deg):
 def test_constant_frequency_with_offset_and_harmonics(f_hz):
     """a sin(phi + theta) + an offset + 2nd and 3rd harmonics; 37.3 and 61.7 Hz put the window's
     ends between samples. The stages' zeros at every multiple of f remove the offset and the
-    harmonics; tolerance 1e-8 and 1e-6 degree (rounding; measured 6e-13 and 3e-11 degree)."""
+    harmonics; tolerance 5e-11 and 5e-9 degree (rounding; measured 3e-13 to 6e-13 and 3e-11 degree)."""
     t = np.arange(int(0.5 * FS)) / FS
     phi = 2 * np.pi * f_hz * t
     a, theta = 1.3e-3, 0.7
     y = a * np.sin(phi + theta) + 4e-3 + 3e-4 * np.sin(2 * phi + 1.0) + 2e-4 * np.cos(3 * phi)
     Y = demodulate(phi, y)
     settled = t >= 2 / f_hz + 2 / FS  # two stages of one cycle (each may start a sample late)
-    check(Y[settled], a, theta, f"{f_hz} Hz", 1e-8, 1e-6)
+    check(Y[settled], a, theta, f"{f_hz} Hz", 5e-11, 5e-9)
     assert np.all(np.isnan(Y[t < 2 / f_hz - 1.5 / FS]))
 
 
@@ -59,8 +59,8 @@ def test_fig5_sweep_with_a_drift():
 def test_amplitude_ramp_is_read_at_the_window_centroid():
     """A linearly growing amplitude a(t) = a0 (1 + r t) at 50 Hz: the output is the amplitude one
     reference cycle earlier (``delay_cycles`` = 1 for two one-cycle stages: a triangular window
-    centred there), exactly for a linear amplitude. Tolerance 1e-9 relative (the ripple of a
-    varying amplitude has double zeros at 2f; measured 3e-14)."""
+    centred there), exactly for a linear amplitude. Tolerance 5e-12 relative (the ripple of a
+    varying amplitude has double zeros at 2f; measured 3e-14, rounding)."""
     f = 50.0
     t = np.arange(int(0.4 * FS)) / FS
     phi = 2 * np.pi * f * t
@@ -70,13 +70,14 @@ def test_amplitude_ramp_is_read_at_the_window_centroid():
     assert lockin.delay_cycles == 1.0 and lockin.settling_cycles == 2
     ok = t >= 2 / f + 2 / FS
     expected = a0 * (1 + r * (t[ok] - lockin.delay_cycles / f))
-    np.testing.assert_allclose(np.abs(Y[ok]), expected, rtol=1e-9)
+    np.testing.assert_allclose(np.abs(Y[ok]), expected, rtol=5e-12)
 
 
 def test_settling_after_an_amplitude_step():
     """The amplitude steps from 1 to 2 at t0 (40 Hz, at a sample): the output keeps the old value
     until t0, then takes exactly ``settling_cycles`` cycles to the new one (an average over
-    whole cycles: nothing of the old amplitude remains after). Tolerance 1e-6 of the step."""
+    whole cycles: nothing of the old amplitude remains after). Tolerance 5e-13 of the step
+    (rounding: measured 2.2e-15)."""
     f, t0 = 40.0, 0.2
     t = np.arange(int(0.4 * FS)) / FS
     phi = 2 * np.pi * f * t
@@ -85,8 +86,8 @@ def test_settling_after_an_amplitude_step():
     Y = np.abs(lockin.process(phi, y)[0])
     before = (t >= 2 / f + 2 / FS) & (t < t0)
     after = t >= t0 + lockin.settling_cycles / f
-    np.testing.assert_allclose(Y[before], 1.0, atol=1e-6)
-    np.testing.assert_allclose(Y[after], 2.0, atol=1e-6)
+    np.testing.assert_allclose(Y[before], 1.0, atol=5e-13)
+    np.testing.assert_allclose(Y[after], 2.0, atol=5e-13)
     ramp = (t > t0 + 1 / FS) & (t < t0 + lockin.settling_cycles / f - 1 / FS)
     assert np.all((Y[ramp] > 1.0 + 1e-9) & (Y[ramp] < 2.0 - 1e-9))
 
@@ -94,7 +95,9 @@ def test_settling_after_an_amplitude_step():
 def test_against_a_direct_quadrature_sum():
     """With an integer number of samples per cycle (100 Hz at 20 kHz) one stage of one cycle is
     the plain sum 2j/N sum y exp(-j phi) over the last N samples (trapezoid of a periodic
-    integrand over a whole period): an independent formula. Tolerance 1e-12 relative."""
+    integrand over a whole period): an independent formula. Tolerance 2e-14 of the largest term
+    (measured 1.3e-16: rounding, with a margin for vectorised sin/cos that round a few last bits
+    differently on another CPU)."""
     f, n = 100.0, 200
     rng = np.random.default_rng(3)
     t = np.arange(2000) / FS
@@ -104,7 +107,7 @@ def test_against_a_direct_quadrature_sum():
     z = 2j * y * np.exp(-1j * phi)
     for k in (n, n + 1, 777, 1999):
         direct = (0.5 * z[k - n] + z[k - n + 1 : k].sum() + 0.5 * z[k]) / n
-        assert abs(Y[k] - direct) < 1e-12 * np.abs(z).max()
+        assert abs(Y[k] - direct) < 2e-14 * np.abs(z).max()
 
 
 def test_block_size_invariance():
@@ -134,7 +137,7 @@ def test_block_size_invariance():
 
 def test_window_mean_is_the_centroid_time():
     """The plain average of t through the window is its centroid, one cycle back at 25 Hz
-    (tolerance 1e-12 s)."""
+    (tolerance 1e-12 s: rounding of the running sums, measured 3e-15 s)."""
     f = 25.0
     t = np.arange(int(0.3 * FS)) / FS
     _, mean = LockIn().process(2 * np.pi * f * t, np.sin(2 * np.pi * f * t), t)

@@ -65,6 +65,7 @@ def test_integrates_a_sine_to_its_displacement():
     _, h = signal.sosfreqz(double_integrator_sos(FS), worN=[f0], fs=FS)
     expected = X * np.abs(h[0]) * (2 * np.pi * f0) ** 2 * np.sin(2 * np.pi * f0 * t + np.angle(h[0]) + np.pi)
     tail = t > 15  # the 1 Hz high-passes have settled
+    # measured 2.3e-9 X: the rounding a recursive filter with poles near z = 1 accumulates over 15 s
     np.testing.assert_allclose(y[tail], expected[tail], atol=1e-6 * X)
 
 

@@ -71,6 +71,7 @@ def missing(module: str, argv: list[str], cwd: Path) -> subprocess.CompletedProc
         ("xarray", ["sweep", "encoder-mass", "--out", "s"], "sweeps"),
         ("h5netcdf", ["sweep", "encoder-mass", "--out", "s"], "sweeps"),
         ("matplotlib", ["reproduce", "--out", "r", "--quick"], "plot"),
+        ("dask", ["reproduce", "--out", "r", "--quick"], "sweeps"),  # its encoder-mass sweep and drawn rigs
         ("matplotlib", ["identify", "rec.csv", "--input", "u", "--output", "y", "--plot", "bode.png"], "plot"),
         # found by find_spec, missing when imported: the same line, from the import itself
         ("matplotlib.backend_bases", ["identify", "rec.csv", "--input", "u", "--output", "y", "--plot", "b.png"],

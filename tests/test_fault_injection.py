@@ -54,7 +54,7 @@ calls succeed) unless it says "and every later call" (a full disk).
   files of the FMUs' names (spread:5);
 - ``identify FILE --json J --plot P --force`` over previous files: spread:3 (the figure's open,
   writes and rename, then the JSON file's);
-- ``run --force`` over a previous result: every open, sync, truncate, rename and mkdir, the
+- ``run --force`` over a previous result (a 4-s run): every open, sync, truncate, rename and mkdir, the
   spread of the writes, the last three writes, a full disk from the middle write on; and, in
   fresh processes, the first open (ENOSPC) and the last write (EIO);
 - ``run --resume`` of a partial file made by SIGKILL (sent by the shim) just before the first
@@ -70,9 +70,9 @@ calls succeed) unless it says "and every later call" (a full disk).
   with a full disk; none in the staged Dask sweep's folder (``sweep``'s calls).
 
 ``reproduce`` starts in the background with the first test and runs while the others do. The
-module uses about 3.5 CPU-minutes, half of them ``reproduce --quick`` and its children, the other
-half the rest: about two minutes of wall time on an otherwise idle 2-CPU machine, more on a
-shared one.
+module uses about 4 CPU-minutes, two thirds of them ``reproduce --quick`` and its children, most
+of the rest the five sweeps' Dask clusters: about two and a half minutes of wall time on an
+otherwise idle 2-CPU machine, more on a shared one.
 """
 
 from __future__ import annotations
@@ -102,8 +102,14 @@ from fault_injection import (
     stderr_line,
 )
 
+pytestmark = pytest.mark.slow(cpu_s=230)  # reproduce --quick under the shim, in the background
+
 SYSTEM = "multisine-encoder"
-RUN = ["run", SYSTEM, "--checkpoint", "2", "--quiet"]  # TENDONVIB_QUICK: 8 s, checkpoints every 2 s
+#: The shortest run with every kind of write a run makes (chunks, checkpoints, the final flush and
+#: rename): 4 s, checkpoints every second (the shortest interval allowed), a file of 7.4 MB to back
+#: up at each fork (11 MB for 8 s). Its writes (about 120) are a few less than an 8-s run's; the
+#: spread of them is the same Fibonacci numbers.
+RUN = ["run", SYSTEM, "--duration", "4", "--checkpoint", "1", "--quiet"]
 IGNORED_ATTRS = re.compile(r"utc|wall|resum", re.IGNORECASE)  # timestamps, wall time, resume notes
 EMPTY = {".": ("d", 0, "00000000")}  # snapshot of an empty folder
 SWEEP_SPEC = """\

@@ -36,7 +36,8 @@ def test_each_cascade_is_its_butterworth_prototype_through_the_bilinear_map(orde
     got = sos_response(double_integrator_sos(FS, order, fc), f, FS)
     want = closed_form(f, FS, order, fc)
     assert np.max(np.abs(got / want - 1)) < 1e-7
-    # and the magnitude's own closed form: Omega^-2 (1 + (Omega_c / Omega)^(2 n))^(-3/2)
+    # and the magnitude's own closed form: Omega^-2 (1 + (Omega_c / Omega)^(2 n))^(-3/2), to the
+    # same rounding of the coefficients (measured 6e-9 again)
     T = 1 / FS
     omega, omega_c = 2 / T * np.tan(np.pi * f * T), 2 / T * np.tan(np.pi * fc * T)
     assert np.allclose(np.abs(got), omega**-2 * (1 + (omega_c / omega) ** (2 * order)) ** -1.5, rtol=1e-7)
@@ -63,14 +64,15 @@ def test_study_amplitude_and_phase_errors_are_the_chains_response(order, fc):
 def test_a_drift_of_known_spectrum_is_attenuated_as_the_closed_form_says(order, fc):
     """A 0.2-Hz acceleration drift of 1 mm/s^2 (at 1 kHz, 130 s, the first 30 s of the filters'
     start dropped, 20 whole cycles left): the study's drift measure (RMS below 0.5 Hz) is
-    |D(0.2 Hz)| / sqrt(2) of it within 1 % (the start transient's remainder after 30 s; measured
-    below 0.2 %); a 2-Hz component beside it is not counted (below 1e-3 of its own RMS leaks in)."""
+    |D(0.2 Hz)| / sqrt(2) of it within 2e-8 (the start transient's remainder after 30 s and what
+    leaks in of a 2-Hz component beside it, which is not counted: measured 1.6e-10 at third order,
+    where the drift is attenuated to 2e-10 of itself)."""
     fs, f_drift, amplitude = 1000.0, 0.2, 1e-3
     t = np.arange(int(130 * fs)) / fs
     a = amplitude * np.sin(2 * np.pi * f_drift * t) + 1e-2 * np.sin(2 * np.pi * 2.0 * t)
     y = integrate_acceleration(a, fs, order, fc)[int(30 * fs) :]
     want = amplitude * abs(closed_form(f_drift, fs, order, fc)) / np.sqrt(2)
-    assert fst.low_content_rms(y, fs) == pytest.approx(want, rel=0.01, abs=0.0)
+    assert fst.low_content_rms(y, fs) == pytest.approx(want, rel=2e-8, abs=0.0)
 
 
 def test_low_content_rms_is_parseval():

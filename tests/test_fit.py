@@ -34,30 +34,33 @@ def scipy_hold(num, den, fs, f, before=True):
     ("K", "zeta", "wn"), [(K_TRUE, ZETA_TRUE, WN_TRUE), (-0.0633, 0.177, 237.2), (2.0, 0.05, 300.0)]
 )
 def test_second_order_recovers_exact_parameters(K, zeta, wn):
-    """Noise-free continuous responses: the true parameters to 1e-6 relative (measured 1e-12)."""
+    """Noise-free continuous responses: the true parameters to 1e-10 relative (measured 3e-13, the
+    rounding left once IPOPT's Gauss-Newton steps converge quadratically; its stop is tol 1e-10), and
+    the normalised residual below 1e-11 (measured 1.3e-13)."""
     fit = fit_second_order((F, second_order(F, K, zeta, wn)), check=True)
-    assert fit.params["K"] == pytest.approx(K, rel=1e-6)
-    assert fit.params["zeta"] == pytest.approx(zeta, rel=1e-6)
-    assert fit.params["wn_rad_s"] == pytest.approx(wn, rel=1e-6)
-    assert fit.residual < 1e-8
+    assert fit.params["K"] == pytest.approx(K, rel=1e-10)
+    assert fit.params["zeta"] == pytest.approx(zeta, rel=1e-10)
+    assert fit.params["wn_rad_s"] == pytest.approx(wn, rel=1e-10)
+    assert fit.residual < 1e-11
     assert fit.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 @pytest.mark.parametrize("zeta", [0.01, ZETA_TRUE, 1.0, 1.0 + 1e-9, 3.0])
 def test_hold_model_is_scipys_zoh_discretisation(zeta):
     """The closed-form hold equivalent of Eq. (3) equals scipy's matrix-exponential ZOH at 500 Hz to
-    1e-10 of the peak, under-, critically and over-damped alike (cos/cosh branches and their series)."""
+    1e-11 of the peak, under-, critically and over-damped alike (cos/cosh branches and their series);
+    measured 1.2e-13 at zeta = 0.01, the rounding of the closed form and of scipy's expm."""
     f = np.linspace(0.5, 240, 400)
     m = MeasuredModel(f, "zoh", 500.0)
     re, im = m.evaluate(_NP, K_TRUE, zeta, m.normalise(WN_TRUE))
     ref = scipy_hold(*eq3(K_TRUE, zeta, WN_TRUE), 500.0, f)
-    assert np.max(np.abs(re + 1j * im - ref)) < 1e-10 * np.max(np.abs(ref))
+    assert np.max(np.abs(re + 1j * im - ref)) < 1e-11 * np.max(np.abs(ref))
 
 
 def test_hold_model_with_chains():
     """An acceleration (s^2 G, a direct feedthrough sampled before the update) and a chain with
     repeated poles (two high-passes, a low-pass) against scipy's ZOH of the product, to 1e-9
-    relative at 500 Hz and 2 kHz."""
+    relative at 500 Hz and 2 kHz (measured 8e-11: the rounding of the repeated poles' terms)."""
     f = np.linspace(0.5, 200, 300)
     acc = acceleration_chain(1 / 9.80665)
     num = np.polymul([0.3, 0], [0.3, 0])  # (0.3 s)^2 / ((0.3 s + 1)^2 (s / 1571 + 1)) s^2
@@ -75,8 +78,9 @@ def test_hold_model_with_chains():
 @pytest.mark.parametrize("sampled", ["before", "after"])
 def test_the_sampling_instant_of_an_acceleration(sampled):
     """An acceleration sampled just before or just after the command of its instant (scipy's ZOH
-    with D u_(k-1) or D u_k): the model equals scipy's to 1e-9 relative, the fit told the instant
-    and the ``auto`` fit both recover the plant to 1e-7 (noise-free), and ``auto`` names the
+    with D u_(k-1) or D u_k): the model equals scipy's to 1e-9 relative (measured 1e-11), the fit
+    told the instant and the ``auto`` fit both recover the plant to 1e-10 (noise-free; measured
+    7e-13, the rounding left at IPOPT's stop), and ``auto`` names the
     instant. At 2 kHz the other instant's model is off by far more than that."""
     fs, f = 2000.0, np.arange(1.0, 100.0)  # Hz
     chain = acceleration_chain(1.0)
@@ -89,7 +93,7 @@ def test_the_sampling_instant_of_an_acceleration(sampled):
         fit = fit_second_order((f, H), intersample="zoh", fs_hz=fs, chain=chain, sampled=asked, check=True)
         assert fit.sampled == sampled
         for name, true in (("K", K_TRUE), ("zeta", ZETA_TRUE), ("wn_rad_s", WN_TRUE)):
-            assert fit.params[name] == pytest.approx(true, rel=1e-7), (asked, name)
+            assert fit.params[name] == pytest.approx(true, rel=1e-10), (asked, name)
     other = fit_second_order(
         (f, H), intersample="zoh", fs_hz=fs, chain=chain, sampled="after" if sampled == "before" else "before"
     )
@@ -98,21 +102,22 @@ def test_the_sampling_instant_of_an_acceleration(sampled):
 
 def test_hold_fit_is_exact_and_the_continuous_fit_is_biased_at_a_low_rate():
     """At 500 Hz a DAC-held command delays the response by half a sample (1 ms: 36 degrees at
-    100 Hz). The hold model recovers the plant from scipy's ZOH response to 1e-8; the continuous
-    model, as the paper fits it, is off by more than 1 % in wn or 5 % in zeta."""
+    100 Hz). The hold model recovers the plant from scipy's ZOH response to 1e-10 (measured 4e-13);
+    the continuous model, as the paper fits it, is off by more than 1 % in wn or 5 % in zeta."""
     fs = 500.0
     f = np.arange(1, 100) * fs / 500
     H = scipy_hold(*eq3(), fs, f)
     fit = fit_second_order((f, H), intersample="zoh", fs_hz=fs, check=True)
     for name, true in (("K", K_TRUE), ("zeta", ZETA_TRUE), ("wn_rad_s", WN_TRUE)):
-        assert fit.params[name] == pytest.approx(true, rel=1e-8), name
+        assert fit.params[name] == pytest.approx(true, rel=1e-10), name
     bl = fit_second_order((f, H), intersample="bl")
     assert abs(bl.params["wn_rad_s"] / WN_TRUE - 1) > 0.01 or abs(bl.params["zeta"] / ZETA_TRUE - 1) > 0.05
 
 
 def test_fit_agrees_with_scipy_least_squares():
     """On a response Eq. (3) cannot fit exactly (an unmodelled 2 ms delay), the IPOPT fit and
-    scipy.optimize.least_squares minimise the same weighted cost to the same point (1e-6)."""
+    scipy.optimize.least_squares minimise the same weighted cost to the same point (1e-6; measured
+    2e-9, where IPOPT stops on a cost that is not zero: the margin is for its stopping point)."""
     H = second_order(F, K_TRUE, ZETA_TRUE, WN_TRUE) * np.exp(-2j * np.pi * F * 2e-3)
     fit = fit_second_order((F, H))
     w = np.where((F >= 10) & (F <= 100), 6.0, 1.0)
@@ -126,19 +131,22 @@ def test_fit_agrees_with_scipy_least_squares():
 
 
 def test_delay_is_recovered():
+    """Noise-free: the delay to 1e-8 relative and wn to 1e-10 (measured 1e-10 and 8e-13, the
+    rounding left at IPOPT's stop; the delay is the worse determined)."""
     H = second_order(F, K_TRUE, ZETA_TRUE, WN_TRUE) * np.exp(-2j * np.pi * F * 4e-4)
     fit = fit_second_order((F, H), delay=True, check=True)
-    assert fit.delay_s == pytest.approx(4e-4, rel=1e-6)
-    assert fit.params["wn_rad_s"] == pytest.approx(WN_TRUE, rel=1e-6)
+    assert fit.delay_s == pytest.approx(4e-4, rel=1e-8)
+    assert fit.params["wn_rad_s"] == pytest.approx(WN_TRUE, rel=1e-10)
 
 
 def test_rational_model_is_recovered():
+    """Noise-free: the coefficients to 1e-10 relative (measured 8e-13, rounding at IPOPT's stop)."""
     s = 2j * np.pi * F
     H = (5 * s + 300) / (s**3 + 20 * s**2 + 4000 * s + 1e4)
     fit = fit_rational((F, H), 1, 3, check=True)
     expected = {"b0": 300, "b1": 5, "a0": 1e4, "a1": 4000, "a2": 20}
     for name, value in expected.items():
-        assert fit.params[name] == pytest.approx(value, rel=1e-6), name
+        assert fit.params[name] == pytest.approx(value, rel=1e-10), name
 
 
 def test_weights_change_the_compromise():
@@ -166,8 +174,9 @@ def test_honest_standard_errors_on_a_noisy_estimate():
 
 def test_bad_bins_do_not_capture_the_fit():
     """The top lines of a multisine that fell outside the segments: coherence 0, |H/G| up to 300,
-    estimated variance huge. With the variance weights the fit ignores them (K, zeta, wn within 0.5 %)
-    and the Levy/SK start that locks onto them loses to a better start."""
+    estimated variance huge. With the variance weights the fit ignores them (K, zeta, wn within 5e-8;
+    measured 3e-10, the pull the down-weighted bins still exert) and the Levy/SK start that locks
+    onto them loses to a better start."""
     H = second_order(F, K_TRUE, ZETA_TRUE, WN_TRUE)
     rng = np.random.default_rng(3)
     bad = F > 95
@@ -176,18 +185,19 @@ def test_bad_bins_do_not_capture_the_fit():
     frf = FRF(F, H, np.where(bad, 0.0, 1.0), 40, 20.0, np.ones_like(F), variance, FS)
     fit = fit_second_order(frf, variance_weights=True, check=True)
     for name, true in (("K", K_TRUE), ("zeta", ZETA_TRUE), ("wn_rad_s", WN_TRUE)):
-        assert fit.params[name] == pytest.approx(true, rel=5e-3), name
+        assert fit.params[name] == pytest.approx(true, rel=5e-8), name
     assert len(fit.starts) >= 2
 
 
 def test_bins_without_input_power_are_dropped():
-    """Bins whose input power is below 1e-6 of the largest carry no information and are not fitted."""
+    """Bins whose input power is below 1e-6 of the largest carry no information and are not fitted:
+    the rest, noise-free, give wn to 2e-12 (measured 2e-14, rounding at IPOPT's stop)."""
     H = second_order(F, K_TRUE, ZETA_TRUE, WN_TRUE)
     Puu = np.where(np.arange(F.size) % 3 == 0, 1.0, 1e-9)
     H = np.where(Puu < 1, 1e3, H)  # what a ratio of leakage bins can look like
     fit = fit_second_order(FRF(F, H, np.ones_like(F), 1, 1.0, Puu, None, FS), check=True)
     assert fit.f_hz.size == np.count_nonzero(Puu == 1.0)
-    assert fit.params["wn_rad_s"] == pytest.approx(WN_TRUE, rel=1e-6)
+    assert fit.params["wn_rad_s"] == pytest.approx(WN_TRUE, rel=2e-12)
 
 
 def test_not_credible_fits_are_refused():
@@ -221,4 +231,4 @@ def test_unconverged_optimiser_is_not_accepted():
     _, status, ok = problem.solve(np.array([0.1, 0.1]))
     assert status.startswith("Maximum_Iterations_Exceeded") and not ok
     x, status, ok = _Problem(residual, 2, [-10, -10], [10, 10]).solve(np.array([0.1, 0.1]))
-    assert ok and np.allclose(x, x_true, rtol=1e-8)
+    assert ok and np.allclose(x, x_true, rtol=1e-12)  # measured 1.1e-14: rounding at IPOPT's stop

@@ -317,7 +317,7 @@ def test_euler_limit_is_stated(fmus, model):
     assert stiff(md) == (limit < EULER_PRACTICAL_STEP), (model, limit)
     if not stiff(md):
         return
-    assert stated_limit(md) == pytest.approx(limit, rel=5e-3)
+    assert stated_limit(md) == pytest.approx(limit, rel=5e-3)  # the description's 3 digits round by up to 5e-3
     assert md.description.split("Explicit Euler")[1] in doc
     zeta = -lam.real / abs(lam)
     steps = int(30 / (2 * zeta) ** 2)

@@ -25,10 +25,11 @@ from tendonvib.fmus import MODELS
 SCALE = {"m": 1e-3, "m/s": 1e-2, "m/s2": 1.0, "A": 0.1, "V": 1.0, "N": 1.0}
 
 #: Directional derivatives vs central differences. The models are affine in x and u (up to the
-#: slide's tanh friction), so central differences have no truncation error there and agree to
-#: rounding (1e-10); with friction on, the step 1e-4 of a scale gives a truncation error near
-#: 1e-8 of the terms. 1e-6 is the stated requirement.
-RTOL_FD = 1e-6
+#: slide's tanh friction and the skin's smoothed contact), so central differences have no
+#: truncation error there and agree to rounding: measured 1.3e-11 of the terms at most, friction
+#: on or off (at these points its truncation error, third order in the step 1e-4 of a scale, is
+#: below that). The bound is 100 times that; the requirement, 1e-6, is far looser.
+RTOL_FD = 2e-9
 
 
 class MEInstance:
@@ -167,13 +168,15 @@ def test_cosimulation_directional_derivatives_after_steps(fmus, tmp_path, model)
         fmu.freeInstance()
 
 
-#: Linearisation vs the analytic models: 1e-9 relative between 3 Hz and 3 kHz. The FMU's
-#: matrices are exact Jacobians, so what remains is rounding; below 3 Hz the accelerations are
-#: small differences of large spring forces (1e-8 at 0.3 Hz with the stiff rod). The
-#: conditioning board's reduced ODE carries 4e-8 of rounding from the symbolic solve of its
-#: AD620 circuits (1e12-ohm gain resistor of the differential stage): 1e-7 there.
+#: Linearisation vs the analytic models between 3 Hz and 3 kHz. The FMU's matrices are exact
+#: Jacobians, so what remains is rounding: 1e-12 relative (measured 0 for the speaker and the
+#: slide, 7e-16 for the integrator; the margin is for a compiler that fuses the FMU's
+#: multiply-adds). With the stiff rod the accelerations are small differences of large spring
+#: forces: 2e-8 (measured 3.2e-10 at 3 Hz; 1e-8 at 0.3 Hz). The conditioning board's reduced
+#: ODE carries 3.8e-8 of rounding from the symbolic solve of its AD620 circuits (1e12-ohm gain
+#: resistor of the differential stage): 1e-7 there, the same constant at every frequency.
 FREQS_HZ = [3.0, 10.0, 37.0, 100.0, 300.0, 1000.0, 3000.0]
-RTOL_ANALYTIC = {"Vibrator.AccelerometerConditioning": 1e-7}
+RTOL_ANALYTIC = {"Vibrator.AccelerometerConditioning": 1e-7, "Vibrator.VibratorWithEncoder": 2e-8}
 
 
 @pytest.mark.parametrize("model", [m for m in MODELS if m in ANALYTIC_MODELS])
@@ -183,7 +186,7 @@ def test_linearisation_matches_the_analytic_model(fmus, model):
     for f in FREQS_HZ:
         expected = np.atleast_2d(analytic(2j * np.pi * f))
         got = np.atleast_2d(lin(2j * np.pi * f))
-        np.testing.assert_allclose(got, expected, rtol=RTOL_ANALYTIC.get(model, 1e-9), atol=0, err_msg=f"{f} Hz")
+        np.testing.assert_allclose(got, expected, rtol=RTOL_ANALYTIC.get(model, 1e-12), atol=0, err_msg=f"{f} Hz")
 
 
 @pytest.mark.parametrize("model", MODELS)

@@ -11,15 +11,16 @@ the Modelica sources) fails; ``python -m tendonvib.fmus.reference`` regenerates 
 
 Tolerances, relative to the peak of each output over the experiment:
 
-* CSV vs analytic model: 1e-8. Both responses are exact up to rounding (the inputs'
+* CSV vs analytic model: 5e-10, and 1e-8 for the stiff rod's cone acceleration, a small
+  difference of large spring forces. Both responses are exact up to rounding (the inputs'
   cubic Hermite interpolants on 10-us steps are within 4e-12 of the chirp); the CSV keeps 12
-  digits; the stiff rod's cone acceleration, a small difference of large spring forces,
-  carries 1e-10.
+  digits: measured 5e-12 at most, and 9e-11 for that acceleration.
 * Co-Simulation (fmpy's simulate_fmu, and libcosim): steps of h = 100 us, each input held at
   its value at the step's midpoint. First, the FMU must give the analytic model's exact
   response to that held input (zero-order-hold discretisation; the outputs' feedthrough
   at the input set when they are read): 1e-9 for the linear FMUs (they step by the same
-  exact discretisation), 1e-7 for the conditioning board (its reduced ODE carries 4e-8 from
+  exact discretisation: rounding, measured 1e-11 for the speaker) and 2e-11 for the analog
+  integrator (measured 1.7e-13), 1e-7 for the conditioning board (its reduced ODE carries 4e-8 from
   the symbolic solve of its 1e12-ohm AD620 stage), 2e-3 for the RK4 models (|lambda| h <= 0.2
   per substep on the 1 kHz slide mode, 3e-6 per substep over its 300-substep decay, measured
   4e-4). Then the FMU's distance to the CSV may exceed that only by the hold's own effect on
@@ -28,10 +29,12 @@ Tolerances, relative to the peak of each output over the experiment:
 * Model Exchange, step: simulate_fmu with CVode at rtol 1e-10: 1e-4. CVode's absolute
   tolerance is rtol times the states' nominals (the states' scales, declared by the models):
   the bound is that of the earlier unit nominals, 1e-10 m being 3e-4 of the base's 0.35-um
-  displacement, so it holds the more.
+  displacement, so it holds the more (measured 1.5e-7 at most, the slide's velocity).
 * Model Exchange, chirp: fmpy's FMU2Model integrated by scipy's LSODA (rtol 1e-8, Jacobian
-  from fmi2GetDirectionalDerivative), the inputs set at every evaluation: 1e-5, and 1e-3 for
-  the stiff rod's force and accelerations (the state error times k_joint / m). simulate_fmu
+  from fmi2GetDirectionalDerivative), the inputs set at every evaluation: 1e-5 (measured
+  5e-7), and 1e-3 for the stiff rod's force and the cone acceleration it drives (the state
+  error times k_joint / m: measured 3e-6 and 4e-5; the base's acceleration, 4e-7, needs no
+  such allowance). simulate_fmu
   is not used for the chirp: it sets the inputs only at its output points, while CVode has
   already integrated past them, so a varying input is not integrated consistently (measured:
   errors of 1e-2 at rtol 1e-7, and CVode failing at rtol <= 1e-8).
@@ -149,6 +152,11 @@ def peak(x):
     return max(float(np.max(np.abs(x))), 1e-300)
 
 
+#: |CSV - analytic model| / peak (see the module docstring)
+CSV_TOL = 5e-10
+CSV_TOL_STIFF = {("Vibrator.VibratorWithEncoder", "a_cone"): 1e-8}
+
+
 @pytest.mark.parametrize(("model", "name"), CASES)
 def test_reference_csv_matches_the_analytic_model(fmus, model, name):
     ref, exp_ = REFERENCES[model], experiment(model, name)
@@ -160,8 +168,9 @@ def test_reference_csv_matches_the_analytic_model(fmus, model, name):
         np.testing.assert_allclose(csv[inp], values, rtol=1e-11, atol=1e-11 * peak(values), err_msg=REGENERATE)
     expected = analytic_response(model, t, start_values(fmus[model]), name)
     for output in ref.outputs:
+        tol = CSV_TOL_STIFF.get((model, output), CSV_TOL)
         np.testing.assert_allclose(
-            csv[output], expected[output], rtol=0, atol=1e-8 * peak(expected[output]), err_msg=f"{output}: {REGENERATE}"
+            csv[output], expected[output], rtol=0, atol=tol * peak(expected[output]), err_msg=f"{output}: {REGENERATE}"
         )
 
 
@@ -332,13 +341,12 @@ ME_RTOL = 1e-10  # CVode, for the step
 LSODA_RTOL = 1e-8
 #: |FMU - analytic response to the input it was given| / peak (see the module docstring)
 TOL = {"linear": 1e-9, "rk4": 2e-3}
-TOL_MODEL = {"Vibrator.AccelerometerConditioning": 1e-7}
+TOL_MODEL = {"Vibrator.AccelerometerConditioning": 1e-7, "Vibrator.AnalogDoubleIntegrator": 2e-11}
 TOL_ME = {"fmpy-me-cvode": 1e-4, "fmpy-me-lsoda": 1e-5}
 #: small differences of large spring forces (the state error times k_joint / m)
 TOL_ME_STIFF = {
     ("Vibrator.EncoderSlide", "F_joint"): 1e-3,
     ("Vibrator.VibratorWithEncoder", "a_cone"): 1e-3,
-    ("Vibrator.VibratorWithEncoder", "a_base"): 1e-3,
 }
 IMPORTERS = [(m, n, i) for m, n in CASES for i in ("fmpy-cs", "libcosim")] + [
     (m, n, "fmpy-me-cvode" if n == "step" else "fmpy-me-lsoda") for m, n in CASES

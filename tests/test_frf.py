@@ -60,7 +60,8 @@ def test_segments_tile_the_record_to_the_last_sample():
 
 def test_h1_matches_scipy_where_the_segments_coincide(record):
     """With a record of K segments exactly (n - L a multiple of the step), h1 is Welch's estimate:
-    H1 = Pxy / Pxx and the coherence from scipy.signal.csd/welch/coherence, to 1e-10."""
+    H1 = Pxy / Pxx and the coherence from scipy.signal.csd/welch/coherence, to 1e-12 (measured
+    1.3e-14: the same averages, their FFTs rounded in another order)."""
     u, y = record
     n = 2**15 + 40 * 2**13
     rng = np.random.default_rng(0)
@@ -73,21 +74,22 @@ def test_h1_matches_scipy_where_the_segments_coincide(record):
     _, coh = signal.coherence(u, y, **kw)
     assert frf.n_segments == 41
     band = (frf.f_hz > 1.0) & (frf.f_hz < 99.0)  # the multisine's lines (elsewhere both are 0 / 0)
-    np.testing.assert_allclose(frf.H[band], (Pxy / Pxx)[band], rtol=1e-10)
-    np.testing.assert_allclose(frf.coherence[band], coh[band], rtol=1e-10)
-    np.testing.assert_allclose(frf.Puu[band], Pxx[band], rtol=1e-10)
+    np.testing.assert_allclose(frf.H[band], (Pxy / Pxx)[band], rtol=1e-12)
+    np.testing.assert_allclose(frf.coherence[band], coh[band], rtol=1e-12)
+    np.testing.assert_allclose(frf.Puu[band], Pxx[band], rtol=1e-12)
 
 
 def test_periodic_averaging_is_exact_on_a_multisine(record):
     """Whole periods, rectangular window: no leakage; H equals the exact ZOH response at the
-    multisine's lines to 1e-9 (the lines are 2..163 of 2**15 at 20 kHz) and the estimated
-    variance is zero to rounding."""
+    multisine's lines to 1e-9 (measured 8e-12, the rounding of the simulated record; the lines are
+    2..163 of 2**15 at 20 kHz) and the estimated variance is zero to rounding (below 2e-11 of |H|,
+    measured 2.4e-13)."""
     u, y = record
     frf = periodic_frf(u, y, FS, PERIOD)
     lines = np.arange(2, 164)
     e = frf.select(np.isin(np.arange(frf.f_hz.size), lines))
     np.testing.assert_allclose(e.H, zoh_response(e.f_hz), rtol=1e-9)
-    assert np.max(np.sqrt(e.variance) / np.abs(e.H)) < 1e-9
+    assert np.max(np.sqrt(e.variance) / np.abs(e.H)) < 2e-11
     assert frf.method == "periodic" and frf.n_segments == 11  # 12 periods, the first dropped
     auto = estimate_frf(u, y, FS)
     assert auto.method == "periodic" and auto.nperseg == PERIOD
@@ -165,6 +167,7 @@ def test_welch_equivalent_averages_for_hann_75_percent():
     """Welch (1967): 75 % overlap with Hann gives about K / 1.92 independent averages; unevenly
     spaced starts reduce to the same number when the spacing is even."""
     w = np.hanning(2**15 + 1)[:-1]
+    # Welch's figure is for many segments: 143 of them give 3e-3 fewer (the ends), within the 1 %
     assert equivalent_averages(w, 2**13, 143) == pytest.approx(143 / 1.924, rel=0.01)
     assert averages_of(w, np.arange(143) * 2**13) == pytest.approx(equivalent_averages(w, 2**13, 143), rel=1e-12)
     assert averages_of(np.ones(100), np.arange(10) * 100) == pytest.approx(10.0)  # no overlap: independent

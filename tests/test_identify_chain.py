@@ -72,7 +72,9 @@ def _scipy_hold(num, den, fs, f):
 @pytest.mark.parametrize("intersample", ["zoh", "bl"])
 def test_chain_compensated_fit_recovers_the_plant_noise_free(fs, kind, intersample):
     """G H_chain (held by a DAC: scipy's ZOH of the series system; or band-limited) with the 1-100
-    Hz, 6:1 fit: the plant to 1e-4 relative (the requirement; measured 1e-11)."""
+    Hz, 6:1 fit: the plant to 2e-9 relative (measured 1.8e-11, the rounding left at IPOPT's stop;
+    the requirement is 1e-4, the bound 100 times what is achieved so that any approximation in the
+    chain's model shows)."""
     f = np.arange(1, 164) * fs / 2 ** round(np.log2(fs / 0.61))
     chain = C.chain_for(kind, fs, None, "x", "mm")
     num = np.polymul([K_TRUE * WN_TRUE**2], chain.num)
@@ -83,7 +85,7 @@ def test_chain_compensated_fit_recovers_the_plant_noise_free(fs, kind, intersamp
         H = np.polyval(num, 2j * np.pi * f) / np.polyval(den, 2j * np.pi * f) * chain.discrete(f)
     fit = fit_second_order((f, H), intersample=intersample, chain=chain, fs_hz=fs, check=True)
     for name, true in TRUTH.items():
-        assert fit.params[name] == pytest.approx(true, rel=1e-4), name
+        assert fit.params[name] == pytest.approx(true, rel=2e-9), name
 
 
 def _plant_acceleration():
@@ -110,7 +112,9 @@ def _paper_digital_integrator(x: np.ndarray, fs: float, order: int, fc: float) -
 
 def test_analog_chain_through_the_pipeline(linearised):
     """The cone acceleration through the linearised conditioning and integrator FMUs, DAC-held
-    multisine at 2 kHz, steady state: identify with chain "analog" recovers the plant to 1e-4."""
+    multisine at 2 kHz, steady state: identify with chain "analog" recovers the plant to 5e-6
+    (measured 3.8e-8: the gain by which the conditioning FMU's linearisation and the chain's
+    ideal-op-amp formulas differ, tests/test_rig.py)."""
     cond, integ = linearised
     fs, period = 2000.0, 4000
     u = schroeder(fs, 2.0, 16 * period)
@@ -119,7 +123,7 @@ def test_analog_chain_through_the_pipeline(linearised):
     keep = slice(5 * period, None)  # 10 s of start transient dropped (slowest pole: 0.326 s, triple)
     result = identify_signals(u[keep], y[keep], fs, input_unit="V", output_unit="mm", chain="analog")
     for name, true in TRUTH.items():
-        assert result.fit.params[name] == pytest.approx(true, rel=1e-4), name
+        assert result.fit.params[name] == pytest.approx(true, rel=5e-6), name
     assert result.units == "mm/V" and result.frf.method == "periodic"
 
 
@@ -153,8 +157,8 @@ def _write_run(path, config: dict, u: np.ndarray, digital_mm: np.ndarray, fs: fl
 def test_digital_chain_from_a_run_file(tmp_path, linearised):
     """A run file whose configuration sets the digital integrator to order 2, 0.5 Hz: the ADC
     channel from the linearised conditioning FMU, the integrator built here. ``tendonvib identify
-    --chain digital`` takes the integrator from the file and recovers the plant to 1e-4; the
-    paper's 1 Hz integrator assumed instead would be off by more than 1e-3."""
+    --chain digital`` takes the integrator from the file and recovers the plant to 5e-6 (measured
+    3.8e-8, as above); the paper's 1 Hz integrator assumed instead would be off by more than 1e-3."""
     cond, _ = linearised
     fs, period = 2000.0, 4000
     u = schroeder(fs, 2.0, 16 * period)
@@ -171,7 +175,7 @@ def test_digital_chain_from_a_run_file(tmp_path, linearised):
     assert proc.returncode == 0, proc.stderr
     report = json.loads(out.read_text())
     for name, true in TRUTH.items():
-        assert report[name] == pytest.approx(true, rel=1e-4), name
+        assert report[name] == pytest.approx(true, rel=5e-6), name
     assert report["chain"]["parameters"]["digital.fc_hz"] == 0.5
     paper = identify_signals(u[keep], digital_mm[keep], fs, output_unit="mm", chain="digital", max_residual=1.0)
     assert max(abs(paper.fit.params[k] / v - 1) for k, v in TRUTH.items()) > 1e-3

@@ -1,7 +1,10 @@
 """`tendonvib identify` through the installed console script (subprocess, as FMPy's
 test_command_line.py runs its command) and through ``main()``: the main uses, what is written
 and refused, and every bad input ending in one line ``tendonvib: error: ...`` with exit code 2,
-writing and changing nothing.
+writing and changing nothing. The console script runs the main use, its refusal, and a few bad
+inputs and unwritable outputs of each kind (exit codes, the error line on stderr, nothing on
+stdout); the other variants run through ``main()`` in-process, the same parser and pipeline
+without a new interpreter's imports.
 
 Data: exact responses of Eq. (3) to DAC-held multisines (scipy's ZOH discretisation,
 tests/lab_recordings.py), so a periodic fit recovers the plant to rounding: where the tests
@@ -16,6 +19,7 @@ import h5py
 import numpy as np
 import pytest
 import scipy.io
+from cli_in_process import run_main
 from lab_recordings import G_N, K_TRUE, WN_TRUE, ZETA_TRUE, eq3, held_response, run_cli, schroeder, write_csv
 
 from tendonvib.cli import main
@@ -43,10 +47,11 @@ def check_exact(report, K=K_TRUE):
     assert set(report["stderr"]) == {"K", "zeta", "wn_rad_s"}
 
 
-@pytest.mark.slow  # three runs of the console script with a figure: about 10 s
+@pytest.mark.slow  # three runs with a figure, two of them of the console script: about 6 s
 def test_csv_with_plot_then_refused_then_forced(tmp_path, signals_):
     """The main use, through the console script: JSON and a Bode figure written; a second run
-    refuses to replace them (exit 2, both files unchanged); with --force they are replaced."""
+    refuses to replace them (exit 2, both files unchanged); with --force (through ``main()``)
+    they are replaced."""
     rec = csv_file(tmp_path / "rec.csv", *signals_)
     out, png = tmp_path / "id.json", tmp_path / "bode.png"
     args = ["identify", rec, "--input", "command", "--output", "disp", "--json", out, "--plot", png]
@@ -62,7 +67,7 @@ def test_csv_with_plot_then_refused_then_forced(tmp_path, signals_):
     assert again.returncode == 2 and again.stderr.count("\n") == 1 and "--force" in again.stderr
     assert (out.read_bytes(), png.read_bytes()) == before
     png.write_bytes(b"old")
-    forced = run_cli([*args, "--force"], tmp_path)
+    forced = run_main([*args, "--force"], tmp_path)
     assert forced.returncode == 0, forced.stderr
     assert png.stat().st_size > 10_000
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bode.png", "id.json", "rec.csv"]  # no temporaries
@@ -70,11 +75,11 @@ def test_csv_with_plot_then_refused_then_forced(tmp_path, signals_):
 
 def test_mat_hdf5_and_acceleration(tmp_path, signals_):
     """MAT v5 without units (declared on the command line), and an HDF5 acceleration in g fitted
-    as s^2 G (K in m/V), through the console script."""
+    as s^2 G (K in m/V), through ``main()``."""
     t, u, y = signals_
     scipy.io.savemat(tmp_path / "rec.mat", {"time": t, "u": u, "x_enc": y})
     out = tmp_path / "mat.json"
-    proc = run_cli(
+    proc = run_main(
         [
             "identify",
             tmp_path / "rec.mat",
@@ -103,7 +108,7 @@ def test_mat_hdf5_and_acceleration(tmp_path, signals_):
         f["acc"] = a
         f["acc"].attrs["unit"] = "g"
     out = tmp_path / "acc.json"
-    proc = run_cli(["identify", tmp_path / "rec.h5", "--input", "u", "--output", "acc", "--json", out], tmp_path)
+    proc = run_main(["identify", tmp_path / "rec.h5", "--input", "u", "--output", "acc", "--json", out], tmp_path)
     assert proc.returncode == 0, proc.stderr
     report = json.loads(out.read_text())
     check_exact(report, K_TRUE * 1e-3)
@@ -255,26 +260,34 @@ BAD = [
 ]
 
 
+#: The bad cases also run through the console script: one refused while reading the file, one
+#: on an option's value, one by the fit's band (the others through ``main()``).
+BAD_CONSOLE = ("binary", "fs_inf", "no_energy_in_band")
+
+
 @pytest.fixture(scope="module")
 def bad_outcomes(tmp_path_factory, signals_):
-    """Every bad case through the console script, in parallel; also a Latin-1 file read with --encoding."""
+    """Every bad case, those of BAD_CONSOLE through the console script (in a thread, meanwhile)
+    and the others through ``main()``; also a Latin-1 file read with --encoding."""
     folder = tmp_path_factory.mktemp("bad")
     files = _bad_files(folder, *signals_)
     before = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
 
-    def run(case):
+    def run(case, runner):
         name, file_key, options, _ = case
         work = folder / name
         work.mkdir()
-        proc = run_cli(
+        proc = runner(
             ["identify", files[file_key], *options, "--json", work / "id.json", "--plot", work / "b.png"], work
         )
         return name, (proc, sorted(p.name for p in work.iterdir()))
 
     with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 2)) as pool:
-        outcomes = dict(pool.map(run, BAD))
+        console = pool.map(run, [c for c in BAD if c[0] in BAD_CONSOLE], [run_cli] * len(BAD_CONSOLE))
+        outcomes = dict(run(case, run_main) for case in BAD if case[0] not in BAD_CONSOLE)
+        outcomes |= dict(console)
     after = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
-    latin = run_cli(
+    latin = run_main(
         [
             "identify",
             files["latin1"],
@@ -292,7 +305,7 @@ def bad_outcomes(tmp_path_factory, signals_):
     return outcomes, before == after, latin, folder
 
 
-@pytest.mark.slow  # the fixture runs the console script 25 times: 10-20 s
+@pytest.mark.slow  # the fixture runs the console script 3 times and main() 22 times: about 8 s
 @pytest.mark.parametrize("case", BAD, ids=[c[0] for c in BAD])
 def test_bad_input_is_one_line_and_writes_nothing(case, bad_outcomes):
     outcomes, unchanged, _, _ = bad_outcomes
@@ -301,6 +314,7 @@ def test_bad_input_is_one_line_and_writes_nothing(case, bad_outcomes):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("tendonvib: error: "), proc.stderr
     assert case[3] in lines[0]
+    assert proc.stdout == ""  # the error on stderr only
     assert written == []
     assert unchanged  # no input file was touched
 
@@ -336,12 +350,14 @@ OUTPUT_MISTAKES = [
 def test_outputs_that_cannot_be_written_are_refused_before_any_work(tmp_path, signals_, options):
     """An output that is the recording itself, that both options name, in a format matplotlib does
     not write, or below a file: one line, exit 2, before the fit (nothing printed), the folder as
-    it was (the recording byte for byte)."""
+    it was (the recording byte for byte). The first through the console script, the others
+    through ``main()``."""
     args, *fragments = options
     rec = csv_file(tmp_path / "rec.csv", *signals_)
     (tmp_path / "afile").write_text("not a folder")
     before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
-    proc = run_cli(["identify", rec, "--input", "command", "--output", "disp", *args], tmp_path)
+    runner = run_cli if options is OUTPUT_MISTAKES[0] else run_main
+    proc = runner(["identify", rec, "--input", "command", "--output", "disp", *args], tmp_path)
     assert proc.returncode == 2 and proc.stdout == "", proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and all(f in lines[0] for f in fragments), proc.stderr
@@ -359,7 +375,7 @@ def test_rows_ending_with_a_delimiter_are_read(tmp_path, signals_, delimiter):
     path = tmp_path / "trailing.csv"
     path.write_text("\r\n".join(rows) + "\r\n")
     out = tmp_path / "id.json"
-    proc = run_cli(["identify", path, "--input", "command", "--output", "disp", "--json", out], tmp_path)
+    proc = run_main(["identify", path, "--input", "command", "--output", "disp", "--json", out], tmp_path)
     assert proc.returncode == 0, proc.stderr
     report = json.loads(out.read_text())
     check_exact(report)

@@ -1,4 +1,5 @@
-"""`tendonvib identify`, run as a user runs it (the installed console script, in a subprocess), on
+"""`tendonvib identify`, run as a user runs it (its ``main()``, the parser and pipeline of the
+console script; two of the recordings through the installed console script, in a subprocess), on
 synthetic lab recordings made with scipy (tests/lab_recordings.py): 500 Hz to 20 kHz, 8 to 120 s;
 multisines, band-limited noise, linear and log chirps, stepped sines; 10 to 40 dB of white and
 1/f noise and offsets; displacements and accelerations in several units; CSV with and without a
@@ -12,35 +13,39 @@ lines too coarse for the resonance's half-power bandwidth) and write nothing.
 """
 
 import json
-import os
 import shutil
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
+from cli_in_process import run_main
 from lab_recordings import CASES, run_cli
 
-pytestmark = pytest.mark.slow  # about 90 s of CPU: 26 recordings written and identified by the console script
+pytestmark = pytest.mark.slow(cpu_s=60)  # 26 recordings written and identified
+
+#: The cases identified by the console script (its exit codes and error line), the others by main():
+#: a short record fitted, and one refused as too short for its resonance.
+CONSOLE = ("ms1k_8s", "noise_1s")
 
 
 @pytest.fixture(scope="module")
 def outcomes(tmp_path_factory):
-    """Every case written, then identified by the console script, the commands in parallel (one per CPU)."""
+    """Every case written, then identified: those of CONSOLE by the console script (in a thread,
+    meanwhile), the others by ``main()`` in this process."""
     root = tmp_path_factory.mktemp("lab")
-    jobs = []
-    for case in CASES:
+
+    def run(case, runner):
         folder = root / case.name
         folder.mkdir()
         path, options = case.make(folder)
-        jobs.append((case.name, folder, ["identify", path, *options, "--json", folder / "id.json"]))
-
-    def run(job):
-        name, folder, args = job
-        proc = run_cli(args, folder)
+        proc = runner(["identify", path, *options, "--json", folder / "id.json"], folder)
         out = folder / "id.json"
-        return name, (proc, json.loads(out.read_text()) if out.exists() else None)
+        return case.name, (proc, json.loads(out.read_text()) if out.exists() else None)
 
-    with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 2)) as pool:
-        results = dict(pool.map(run, jobs))
+    console = [case for case in CASES if case.name in CONSOLE]
+    with ThreadPoolExecutor(max_workers=len(console)) as pool:
+        started = pool.map(run, console, [run_cli] * len(console))
+        results = dict(run(case, run_main) for case in CASES if case.name not in CONSOLE)
+        results |= dict(started)
     yield results
     shutil.rmtree(root)
 

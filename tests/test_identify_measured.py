@@ -66,27 +66,27 @@ def test_a_band_limited_adc_recording_is_fitted_as_one_by_default(fs):
 
 @pytest.mark.parametrize("fs", [500.0, 20000.0])
 def test_a_dac_held_recording_is_still_fitted_as_held(fs):
-    """Exact responses to a DAC-held multisine: zoh chosen, and the plant to 1e-6 (the accuracy
-    of the data, as before the choice was automatic)."""
+    """Exact responses to a DAC-held multisine: zoh chosen, and the plant to 1e-10 (as before the
+    choice was automatic; measured 3e-13, the rounding of the data and at IPOPT's stop)."""
     u = schroeder(fs, 2.0, int(10 * fs))
     y = held_response(*eq3(), u, fs)
     result = identify_signals(u[int(2 * fs) :], y[int(2 * fs) :], fs, input_unit="V", output_unit="mm")
     assert result.settings["intersample"] == "zoh"
     assert result.notes[0].startswith("intersample auto: zoh, the input is held between samples")
     for name, error in errors(result.fit.params).items():
-        assert abs(error) < 1e-6, name
+        assert abs(error) < 1e-10, name
 
 
 def test_a_staircase_is_seen_as_held():
     """A DAC updated at 1 kHz and recorded at 10 kHz repeats 9 samples in 10: zoh, from the
-    repeated-sample statistic; the plant to 1e-6 (exact data)."""
+    repeated-sample statistic; the plant to 1e-10 (exact data: measured 6e-13)."""
     fs = 10000.0
     u = np.repeat(schroeder(1000.0, 2.0, 8000), 10)
     y = held_response(*eq3(), u, fs)
     result = identify_signals(u[20000:], y[20000:], fs, input_unit="V", output_unit="mm")
     assert result.notes[0].startswith("intersample auto: zoh, the input is a staircase (90 %")
     for name, error in errors(result.fit.params).items():
-        assert abs(error) < 1e-6, name
+        assert abs(error) < 1e-10, name
 
 
 def test_the_statistics():

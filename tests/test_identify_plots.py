@@ -26,13 +26,14 @@ def noisy_start(H):
 
 def test_unwrap_from_a_reference_inside_the_band():
     """Unwrapped from its first bin, the noisy curve ends 360 degrees away from the clean one; from a
-    reference at 10 Hz both agree above the scrambled bins (to rounding)."""
+    reference at 10 Hz both agree above the scrambled bins (to rounding: 5e-14 rad, measured 4e-16,
+    one ulp)."""
     clean, noisy = plant(F), noisy_start(plant(F))
     assert abs(np.unwrap(np.angle(noisy))[-1] - np.unwrap(np.angle(clean))[-1]) == pytest.approx(2 * np.pi)
     a, b = unwrap_from(F, clean, 10.0), unwrap_from(F, noisy, 10.0, anchor_rad=None)
-    np.testing.assert_allclose(a[3:], b[3:], atol=1e-12)
+    np.testing.assert_allclose(a[3:], b[3:], rtol=0, atol=5e-14)
     shifted = unwrap_from(F, clean, 10.0, anchor_rad=np.angle(clean[np.argmin(abs(F - 10))]) + 2 * np.pi)
-    np.testing.assert_allclose(shifted, a + 2 * np.pi, atol=1e-12)  # the branch nearest the anchor
+    np.testing.assert_allclose(shifted, a + 2 * np.pi, rtol=0, atol=5e-14)  # the branch nearest the anchor
 
 
 def test_bode_curves_that_agree_in_the_band_overlay(tmp_path):
@@ -43,7 +44,7 @@ def test_bode_curves_that_agree_in_the_band_overlay(tmp_path):
     fig = bode_plot(frf, {"model": lambda f: plant(f)})
     ax_p = fig.axes[1]
     enc, integ, model = (line.get_ydata() for line in ax_p.lines)
-    np.testing.assert_allclose(enc[3:], integ[3:], atol=1e-9)
+    np.testing.assert_allclose(enc[3:], integ[3:], rtol=0, atol=5e-12)  # degrees: rounding, measured 3e-14
     f_model = ax_p.lines[2].get_xdata()
     np.testing.assert_allclose(np.interp(F, f_model, model), enc, atol=0.5)  # degrees, 400-point line
 

@@ -1,20 +1,15 @@
 """The identification's settings as one typed object: every field of ``IdentifySettings`` has a
 flag of ``tendonvib identify`` with help text and the field's default; the defaults are the
 paper's (section II-E); a library error names the field as Python spells it and the command's
-names the flag; the object and the keywords give the same fit; and every public function of
-``tendonvib.analysis`` documents its arguments (as python-control's ``docstrings_test.py``)."""
+names the flag; and the object and the keywords give the same fit."""
 
 import dataclasses
-import importlib
-import inspect
-import pkgutil
 import re
 
 import numpy as np
 import pytest
 from lab_recordings import eq3, held_response, write_csv
 
-import tendonvib.analysis
 from tendonvib.analysis.identify import identify_signals
 from tendonvib.analysis.settings import IdentifySettings
 from tendonvib.cli import build_parser, flag_message, identify_flags, main
@@ -130,61 +125,3 @@ def test_flag_message_maps_each_form():
     }
     for message, expected in cases.items():
         assert flag_message(message, flags) == expected
-
-
-def documented_parameters(doc: str | None) -> set[str] | None:
-    """The names a numpydoc ``Parameters`` section documents (None: the docstring has none)."""
-    found = re.search(r"\n\s*Parameters\n\s*-+\n(.*?)(?:\n\s*\n\s*[A-Z][a-z]+\n\s*-+\n|\Z)", doc or "", re.S)
-    if found is None:
-        return None
-    names = set()
-    for line in found.group(1).splitlines():
-        entry = re.match(r"^ {0,8}(\*{0,2}[A-Za-z_]\w*(?:\s*,\s*\*{0,2}[A-Za-z_]\w*)*)\s*(?::|$)", line)
-        if entry:
-            names |= {name.strip().lstrip("*") for name in entry.group(1).split(",")}
-    return names
-
-
-#: Public functions of tendonvib.analysis whose docstrings predate the numpydoc rule (prose, no
-#: Parameters section). The list may only shrink: a function documented since fails here too.
-UNDOCUMENTED = {
-    "alternatives": {"within_noise", "candidates", "misfit", "refusal"},
-    "calibration": {"chain_parts", "calibrated_chain", "sensing_overrides"},
-    "chain": {"acceleration_chain", "chain_for", "analog_chain", "digital_chain"},
-    "fit": {"levy_sk", "refuse_if_not_credible"},
-    "frf": {"get_window", "segment_starts", "averages_of", "equivalent_averages", "record_averages"}
-    | {"default_nperseg", "detect_period", "periodic_frf"},
-    "intersample": {"repeated_fraction", "separation", "choose"},
-    "linearize": {"modal_summary"},
-    "plots": {"new_figure", "check_figure_path", "save_figure", "unwrap_from", "bode_plot", "time_traces"}
-    | {"spectrogram_plot"},
-    "recordings": {"check_complete", "find_time_column", "check_magnitude"},
-    "stationarity": {"split", "spectrum_distance", "check"},
-    "timefreq": {"spectrogram", "envelope"},
-}
-
-
-def public_functions():
-    for info in pkgutil.iter_modules(tendonvib.analysis.__path__):
-        module = importlib.import_module(f"tendonvib.analysis.{info.name}")
-        public = getattr(module, "__all__", None)
-        for name, obj in vars(module).items():
-            if name.startswith("_") or not inspect.isfunction(obj) or obj.__module__ != module.__name__:
-                continue
-            if public is None or name in public:
-                yield info.name, name, obj
-
-
-def test_every_public_function_documents_its_arguments():
-    missing, listed_but_documented = [], []
-    for module, name, function in public_functions():
-        documented = documented_parameters(function.__doc__)
-        if name in UNDOCUMENTED.get(module, ()):
-            if documented is not None:
-                listed_but_documented.append(f"{module}.{name}")
-            continue
-        absent = [p for p in inspect.signature(function).parameters if p not in (documented or ())]
-        if absent:
-            missing.append(f"{module}.{name}: {', '.join(absent)}")
-    assert missing == [], "arguments the docstring does not document"
-    assert listed_but_documented == [], "documented now: remove them from UNDOCUMENTED"

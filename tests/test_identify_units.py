@@ -1,9 +1,11 @@
 """identify on recordings whose headers give units, made with numpy and scipy only: a second-order
-plant (K, zeta, wn known) simulated by scipy.signal.lsim on a grid eight times finer than the
-recording's, its command a multisine evaluated in continuous time (so ``--intersample bl`` is
-exact). K comes out in the unit the header implies; an unknown unit, values near the
-floating-point limits and an incomplete run file are refused (exit 2, one line), the last one
-accepted with ``--allow-incomplete`` and a note.
+plant (K, zeta, wn known) simulated as scipy.signal.lsim simulates it (the input interpolated
+linearly between samples) on a grid eight times finer than the recording's, its command a
+multisine evaluated in continuous time (so ``--intersample bl`` is exact). K comes out in the
+unit the header implies; an unknown unit, values near the floating-point limits and an
+incomplete run file are refused (exit 2, one line), the last one accepted with
+``--allow-incomplete`` and a note. The refusals run through ``main()`` in-process, one of them
+and a fit through the installed console script as well.
 """
 
 import json
@@ -11,8 +13,9 @@ import json
 import h5py
 import numpy as np
 import pytest
+from cli_in_process import run_main
 from lab_recordings import run_cli
-from scipy import signal
+from scipy import linalg, signal
 
 from tendonvib.analysis.identify import identify
 from tendonvib.analysis.recordings import MAGNITUDE_RANGE, check_magnitude
@@ -30,12 +33,39 @@ def plant_recording():
     t = np.arange(n * FINE) / (FS * FINE)
     lines = np.arange(1, 101) * 0.5
     phases = np.random.default_rng(7).uniform(0, 2 * np.pi, lines.size)
-    u = np.sum([np.sin(2 * np.pi * f * t + p) for f, p in zip(lines, phases, strict=True)], axis=0)
+    u = np.zeros_like(t)
+    for f, p in zip(lines, phases, strict=True):  # summed line by line, in place: no 100-row array
+        u += np.sin(2 * np.pi * f * t + p)
     u /= np.max(np.abs(u))
     den = [1.0, 2 * ZETA * WN, WN**2]
-    _, x, _ = signal.lsim(([K_M * WN**2], den), u, t)
-    _, a, _ = signal.lsim(([K_M * WN**2, 0.0, 0.0], den), u, t)
+    x = lsim_linear(([K_M * WN**2], den), u, t[1] - t[0])
+    a = lsim_linear(([K_M * WN**2, 0.0, 0.0], den), u, t[1] - t[0])
     return t[::FINE], u[::FINE], x[::FINE], a[::FINE]
+
+
+def lsim_linear(system, u: np.ndarray, dt: float) -> np.ndarray:
+    """What ``scipy.signal.lsim(system, u, t)`` returns as its output (zero initial state, the
+    input interpolated linearly between samples ``dt`` s apart), to rounding (1e-11 of the
+    peak), without lsim's Python loop over the samples.
+
+    lsim's recursion ``x_i = x_(i-1) Ad + u_(i-1) Bd0 + u_i Bd1`` (Ad, Bd0, Bd1 from the
+    exponential of its augmented matrix), ``y_i = x_i C^T + D u_i``, run by ``scipy.signal.lfilter``
+    once per state, its forcing as the input.
+    """
+    A, B, C, D = signal.tf2ss(*system)
+    n = A.shape[0]
+    M = np.zeros((n + 2, n + 2))
+    M[:n, :n], M[:n, n], M[n, n + 1] = A * dt, B[:, 0] * dt, 1.0
+    E = linalg.expm(M)  # lsim's, not transposed: x is a column here
+    Ad, Bd1 = E[:n, :n], E[:n, n + 1]
+    Bd0 = E[:n, n] - Bd1
+    forcing = np.outer(np.concatenate([[0.0], u[:-1]]), Bd0) + np.outer(u, Bd1)
+    forcing[0] = 0.0  # x_0 = 0
+    y = D[0, 0] * u
+    for j in range(n):  # C (zI - Ad)^-1 e_j delays by one sample: filter one more and drop the first
+        b, a = signal.ss2tf(Ad, np.eye(n)[:, [j]], C, np.zeros((1, 1)))
+        y = y + signal.lfilter(np.ravel(b), a, np.append(forcing[:, j], 0.0))[1:]
+    return y
 
 
 @pytest.fixture(scope="module")
@@ -116,14 +146,14 @@ def one_error_line(proc) -> str:
 def test_an_unknown_unit_is_refused_naming_it_and_the_column(tmp_path, plant, header, column, unit):
     t, u, x, _ = plant
     write(tmp_path / "rec.csv", header, [t, u, 1e3 * x])
-    line = one_error_line(run_cli(["identify", "rec.csv", "--input", "command", "--output", "x"], tmp_path))
+    line = one_error_line(run_main(["identify", "rec.csv", "--input", "command", "--output", "x"], tmp_path))
     assert f"column {column}: unknown unit {unit}" in line
 
 
 def test_a_time_column_not_in_time_is_refused(tmp_path, plant):
     t, u, x, _ = plant
     write(tmp_path / "rec.csv", "time [mm],command [V],x [mm]", [t, u, 1e3 * x])
-    line = one_error_line(run_cli(["identify", "rec.csv", "--input", "command", "--output", "x"], tmp_path))
+    line = one_error_line(run_main(["identify", "rec.csv", "--input", "command", "--output", "x"], tmp_path))
     assert "the time column 'time' is in mm, a unit of length, not of time" in line
 
 
@@ -140,7 +170,7 @@ def test_values_near_the_floating_point_limits_are_refused_with_the_scale_found(
     t, u, x, _ = plant
     u, x = (u * scale, 1e3 * x) if column == "command" else (u, 1e3 * x * scale)
     write(tmp_path / "rec.csv", "time_s,command [V],x [mm]", [t, u, x])
-    line = one_error_line(run_cli(["identify", "rec.csv", "--input", "command", "--output", "x"], tmp_path))
+    line = one_error_line(run_main(["identify", "rec.csv", "--input", "command", "--output", "x"], tmp_path))
     peak = np.max(np.abs(u if column == "command" else x))
     assert f"column {column!r} reaches {peak:.3g} at most in magnitude" in line
     assert ("above 1e+10" if scale > 1 else "below 1e-15") in line
@@ -185,13 +215,15 @@ NOTE = "an incomplete run: the file holds 40,000 of the 120,000 samples configur
 
 
 def test_an_incomplete_run_file_is_refused_unless_allowed(tmp_path, plant):
+    """The refusal through the console script (exit 2, its one line on stderr), the run allowed
+    with ``--allow-incomplete`` through ``main()`` (its note on stdout)."""
     t, u, x, _ = plant
     run_file(tmp_path / "RUN.h5.partial", t, u, x, complete=False)
     args = ["identify", "RUN.h5.partial", "--input", "command_V", "--output", "encoder_mm", "--intersample", "bl"]
     line = one_error_line(run_cli(args, tmp_path))
     assert "RUN.h5.partial is an incomplete run" in line and "--allow-incomplete" in line
     assert "40,000 of the 120,000 samples configured" in line
-    proc = run_cli([*args, "--allow-incomplete"], tmp_path)
+    proc = run_main([*args, "--allow-incomplete"], tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert f"note: {NOTE}" in proc.stdout
 

@@ -10,11 +10,12 @@ from tendonvib.signals.metrics import percent_error
 
 @pytest.mark.parametrize("phi_deg", [1.0, 10.0, 19.0, 45.0, 90.0, 180.0])
 def test_pure_phase_shift(phi_deg):
-    """A phase shift phi gives 200 sin(phi / 2) percent (whole periods: exact to 1e-9)."""
+    """A phase shift phi gives 200 sin(phi / 2) percent (whole periods: exact, to 5e-12 for the
+    rounding of sums over 20000 samples; measured 6e-14)."""
     t = np.arange(20000) / 20000.0
     phi = np.radians(phi_deg)
     ref = np.sin(2 * np.pi * 10 * t)
-    assert percent_error(np.sin(2 * np.pi * 10 * t + phi), ref) == pytest.approx(200 * np.sin(phi / 2), rel=1e-9)
+    assert percent_error(np.sin(2 * np.pi * 10 * t + phi), ref) == pytest.approx(200 * np.sin(phi / 2), rel=5e-12)
 
 
 def test_discarding_the_start():

@@ -82,7 +82,7 @@ def lab_files(folder: Path) -> None:
     scipy.io.savemat(folder / "lab.mat", {"t": t, "u": u, "x": outputs["x_mm"]})
 
 
-@pytest.mark.slow
+@pytest.mark.slow(cpu_s=260)  # about 30 commands, the sweeps and the control studies the longest
 def test_the_readme_runs(tmp_path):
     lab_files(tmp_path)
     env = os.environ | {"TENDONVIB_QUICK": "1", "MPLBACKEND": "Agg"}

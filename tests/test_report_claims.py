@@ -28,6 +28,7 @@ DOCS = Path(__file__).resolve().parent.parent / "docs" / "reproduction"
 VERDICT = {
     "within": ("within", "outside"),
     "at_most": ("within", "beyond"),
+    "at_least": ("at least", "below"),
     "above": ("above", "not above"),
     "same_sign": ("the same sign", "the opposite sign"),
 }

@@ -48,7 +48,7 @@ def refuse_constant(name):
     raise ValueError(f"{name} is not JSON")
 
 
-@pytest.mark.slow
+@pytest.mark.slow(cpu_s=200)  # the quick reproduction of the module fixture, the Ctrl-C run
 @pytest.mark.parametrize("name", JSON_FILES.values())
 def test_every_json_file_is_strict_with_finite_values(reproduced, name):
     folder, _, _ = reproduced

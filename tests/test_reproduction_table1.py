@@ -40,7 +40,7 @@ def test_corner_variants_move_the_corners_by_ten_percent():
         for key in ("high_pass", "integrator"):
             expected = (1 + step) if (key == "high_pass" and "C_hp" in parameters) or (
                 key == "integrator" and "R_f" in parameters) else 1.0  # fmt: skip
-            assert moved[key] == pytest.approx(nominal[key] * expected, rel=1e-12), (label, key)
+            assert moved[key] == pytest.approx(nominal[key] * expected, rel=2e-14), (label, key)  # 1 ulp
         assert "C_f" not in parameters and "R_in" not in parameters
 
 
@@ -52,17 +52,18 @@ class _FakeRun(dict):
 
 def test_predicted_error_of_a_pure_phase_shift():
     """Eq. (1) of a chain that only shifts the phase by phi is 200 sin(phi / 2) percent, whatever
-    the amplitude; one with gain g and no phase shift gives 100 |g - 1|."""
+    the amplitude; one with gain g and no phase shift gives 100 |g - 1| (to 2e-14 relative and
+    5e-13 absolute, the rounding of the sums: measured 2e-16 and 4e-15)."""
     options = {"f0_hz": 1.0, "f1_hz": 50.0, "duration_s": 30.0, "amplitude": 1.0, "law": "linear"}
     t = np.arange(0, 30.0, 1e-3)
     x = (1 + 0.5 * np.sin(0.3 * t)) * SweptSine(**options)(t)
     phi = np.radians(20.0)
     shift = MeasurementChain("test", (np.exp(1j * phi),), (1.0,))
     total, phase = table1.predicted_pct(_FakeRun(t, x, options), shift)
-    assert total == pytest.approx(200 * np.sin(phi / 2), rel=1e-12)
-    assert phase == pytest.approx(200 * np.sin(phi / 2), rel=1e-12)
+    assert total == pytest.approx(200 * np.sin(phi / 2), rel=2e-14)
+    assert phase == pytest.approx(200 * np.sin(phi / 2), rel=2e-14)
     gain = MeasurementChain("test", (0.9,), (1.0,))
-    assert table1.predicted_pct(_FakeRun(t, x, options), gain) == pytest.approx((10.0, 0.0), abs=1e-10)
+    assert table1.predicted_pct(_FakeRun(t, x, options), gain) == pytest.approx((10.0, 0.0), abs=5e-13)
 
 
 def test_decimation_needs_a_whole_factor():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tendonvib.cosim.imperfections import FIGURES, TOLERANCES, draw
+from tendonvib.cosim.imperfections import FIGURES, TOLERANCES, RigNoise, draw
 from tendonvib.cosim.master import simulate
 from tendonvib.cosim.rig import Rig
 from tendonvib.cosim.system import load_config, load_system
@@ -58,3 +58,31 @@ def test_drawn_rig_is_the_same_on_both_engines():
     a, b = _run(2), _run(2, engine="fmpy")
     for name in ("accel_diff_mps2", "analog_mm", "digital_mm"):
         assert np.array_equal(a[name], b[name])
+
+
+def test_rig_noise_is_the_same_in_any_chunks_and_after_a_restore():
+    """What the rig adds at the ADC, bit for bit, in one call, in uneven chunks and continued from
+    a saved state; a state of another rig is refused."""
+    fs = 20000.0
+    truth = Rig.drawn(6, "multisine-encoder", fs)
+    parts = truth.part("conditioning"), truth.part("integrator")
+    channels = {"accel": "v_adc", "diff": "v_diff", "analog": "v_out", "other": None}
+
+    def noise():
+        return RigNoise(draw(6), channels, *parts, fs, 2)
+
+    t = np.arange(9000) / fs
+    whole = noise()(t)
+    chunked, cuts = noise(), [0, 1, 1234, 1235, 5000, 9000]
+    pieces = [chunked(t[a:b]) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+    saved = chunked.state()
+    later = chunked(np.arange(9000, 9500) / fs)
+    for ch in channels:
+        assert np.array_equal(np.concatenate([p[ch] for p in pieces]), whole[ch]), ch
+    again = noise()
+    again.set_state(saved)
+    resumed = again(np.arange(9000, 9500) / fs)
+    assert all(np.array_equal(resumed[ch], later[ch]) for ch in channels)
+    other = RigNoise(draw(6), {"accel": "v_adc"}, parts[0], None, fs, 2)
+    with pytest.raises(ValueError, match="not this rig's"):
+        other.set_state(saved)

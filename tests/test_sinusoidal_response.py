@@ -101,7 +101,8 @@ def test_analog_double_integrator(fmus, f_hz):
 
 
 def test_analog_integrator_scale_is_one_volt_per_mm(fmus):
-    """Above the corners, the chain 20 mV/g -> integrator gives 1 V per mm (README)."""
+    """Above the corners, the chain 20 mV/g -> integrator gives 1 V per mm (README), to 1e-3: the
+    components' five digits leave 1.8e-5."""
     p = start_values(fmus["Vibrator.AnalogDoubleIntegrator"])
     sensitivity = 0.020 / 9.80665  # V per m/s^2 at the conditioning output
     assert sensitivity / (p["R_in"] * p["C_f"]) ** 2 * 1e-3 == pytest.approx(1.0, rel=1e-3)

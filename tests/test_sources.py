@@ -27,9 +27,9 @@ def test_paper_multisine_is_periodic_with_flat_lines():
     spectrum = np.abs(np.fft.rfft(x))
     k = np.rint(m.lines * m.period_s).astype(int)
     assert k[0] == 2 and k[-1] == 163  # 1.22 Hz to 99.5 Hz
-    np.testing.assert_allclose(spectrum[k], spectrum[k[0]], rtol=1e-9)  # flat
+    np.testing.assert_allclose(spectrum[k], spectrum[k[0]], rtol=5e-14)  # flat (FFT rounding: 4e-16)
     others = np.delete(spectrum, k)
-    assert others.max() < 1e-9 * spectrum[k[0]]  # nothing between the lines: no leakage
+    assert others.max() < 2e-14 * spectrum[k[0]]  # nothing between the lines: no leakage (2.2e-16)
     assert np.max(np.abs(x)) == pytest.approx(1.0)
 
 
@@ -44,12 +44,15 @@ def test_multisine_band_above_nyquist_is_refused():
 
 @pytest.mark.parametrize("law", ["linear", "log"])
 def test_swept_sine_phase_is_the_integral_of_its_frequency(law):
+    """The phase against the trapezoidal integral of the frequency on a 0.1 ms grid: exact for the
+    linear law up to the rounding of 3e5 summed terms (measured 5e-12 rad), of error O(h^2) for the
+    log law (measured 3.3e-8 rad, a quarter of it at half the step)."""
     s = SweptSine(1.0, 50.0, 30.0, law=law)
     t = np.linspace(0, 30, 300001)
     numeric = (
         2 * np.pi * np.concatenate([[0], np.cumsum(0.5 * (s.frequency(t[1:]) + s.frequency(t[:-1])) * np.diff(t))])
     )
-    np.testing.assert_allclose(s.phase(t), numeric, rtol=1e-7, atol=1e-6)
+    np.testing.assert_allclose(s.phase(t), numeric, rtol=0, atol={"linear": 5e-10, "log": 5e-6}[law])
 
 
 def test_profile_phase_is_exact_for_a_ramp():

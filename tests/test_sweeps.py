@@ -1,5 +1,6 @@
 """Parameter sweeps on Dask: results, resume, failed points, lost workers, bad input."""
 
+import json
 import os
 import re
 import signal
@@ -109,6 +110,135 @@ def test_failed_point_is_recorded_and_others_complete(client, tmp_path):
     assert message.startswith(f"1 of 3 points failed; see {tmp_path / 'results.nc'}'s error variable (first: ")
     assert "d_slide must be at least 0" in message and "\n" not in message
     assert failure_message(ds.isel(d_slide=[0, 2])) == ""
+
+
+def point_files(folder: Path) -> dict[str, tuple[dict, dict]]:
+    """Each point file in ``folder``: name -> (metric values, attributes but the wall time)."""
+    import xarray as xr
+
+    out = {}
+    for path in sorted(folder.glob("*.nc")):
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            attrs = {k: v for k, v in ds.attrs.items() if k != "wall_s"}
+            out[path.name] = ({k: float(v) for k, v in ds.data_vars.items()}, attrs)
+    return out
+
+
+def test_batched_points_are_the_points_run_one_by_one_bit_for_bit(client, tmp_path):
+    """Points run in batches of 3 (each submitted as one call, its points in turn on a worker)
+    give the results of points submitted one by one bit for bit, in the results and in every
+    point file; a sweep continued
+    with a point of a batch missing runs that point alone and gives the same results again."""
+    one = sweep(MASS, tmp_path / "one", client=client, progress=False, points_per_batch=1)
+    three = sweep(MASS, tmp_path / "three", client=client, progress=False, points_per_batch=3)
+    for name in ("resonance_hz", "zeta", "bandwidth_hz"):
+        np.testing.assert_array_equal(three[name].values, one[name].values)
+    assert list(three["error"].values) == [""] * 4
+    assert point_files(tmp_path / "three" / "points") == point_files(tmp_path / "one" / "points")
+    stamps = {f.name: f.stat().st_mtime_ns for f in (tmp_path / "three" / "points").glob("*.nc")}
+    second = next(name for name, (_, attrs) in point_files(tmp_path / "three" / "points").items()
+                  if json.loads(attrs["point"]) == {"encoder_mass_kg": 0.05})  # fmt: skip
+    (tmp_path / "three" / "points" / second).unlink()  # the middle of the first batch (points 0-2)
+    (tmp_path / "three" / "results.nc").unlink()
+    again = sweep(MASS, tmp_path / "three", client=client, progress=False, points_per_batch=3)
+    after = {f.name: f.stat().st_mtime_ns for f in (tmp_path / "three" / "points").glob("*.nc")}
+    assert [name for name in after if stamps.get(name) != after[name]] == [second]
+    for name in ("resonance_hz", "zeta", "bandwidth_hz"):
+        np.testing.assert_array_equal(again[name].values, one[name].values)
+
+
+def test_a_failing_point_of_a_batch_is_recorded_and_the_batch_goes_on(client, tmp_path, monkeypatch):
+    """One batch of three points, the second of which fails: it is recorded with its message,
+    the first and the third complete, as when each point is submitted on its own; the progress
+    bar counts the batch's three points."""
+    import tqdm.auto
+
+    counted = []
+
+    class Bar:
+        def __init__(self, total, initial, **kwargs):
+            counted.append((total, initial))
+
+        def set_postfix(self, **kwargs):
+            counted.append(kwargs)
+
+        def update(self, n):
+            counted.append(n)
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(tqdm.auto, "tqdm", Bar)
+    spec = dict(
+        MASS,
+        parameters=[{"name": "d_slide", "path": "components.slide.parameters.d_slide", "values": [4.0, -50.0, 5.0]}],
+    )
+    ds = sweep(spec, tmp_path / "batch", client=client, progress=True, points_per_batch=3)
+    assert counted == [(3, 0), {"done": 2, "failed": 1, "remaining": 0}, 3]
+    errors = list(ds["error"].values)
+    assert errors[0] == "" and errors[2] == "" and "d_slide must be at least 0" in errors[1]
+    assert np.isnan(ds["zeta"].values[1]) and ds.attrs["points_failed"] == 1
+    alone = sweep(spec, tmp_path / "alone", client=client, progress=False, points_per_batch=1)
+    np.testing.assert_array_equal(ds["zeta"].values, alone["zeta"].values)
+    assert list(alone["error"].values) == errors
+
+
+@pytest.mark.parametrize(("n", "threads"), [(1, 1), (4, 2), (6, 2), (64, 1), (64, 2), (256, 2), (1000, 8)])
+def test_batches_cover_the_points_in_order_and_shrink_towards_the_end(n, threads):
+    """The batches hold every point to do once, in order, at most MAX_POINTS_PER_BATCH each, never
+    growing; the last ones hold one point; a few points per thread are submitted one by one."""
+    todo = list(range(3, 3 + n))
+    sizes = [len(b) for b in runner.batches(todo, threads)]
+    assert [i for b in runner.batches(todo, threads) for i in b] == todo
+    assert all(1 <= s <= runner.MAX_POINTS_PER_BATCH for s in sizes)
+    assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 1
+    if n <= runner.BATCH_SHARE * threads:
+        assert sizes == [1] * n
+    assert [len(b) for b in runner.batches(todo, threads, points_per_batch=5)] == [5] * (n // 5) + [n % 5] * (n % 5 > 0)
+
+
+def test_the_sweeps_own_workers_keep_mallocs_defaults(tmp_path):
+    """The LocalCluster a sweep starts does not set Dask's MALLOC_TRIM_THRESHOLD_ for its
+    workers (it fixes glibc's thresholds: every point's arrays mapped afresh), and keeps one
+    BLAS thread per worker."""
+    cluster = runner._local_cluster(1, str(tmp_path))
+    try:
+        for nanny in cluster.workers.values():
+            assert "MALLOC_TRIM_THRESHOLD_" not in nanny.env
+            assert nanny.env["OPENBLAS_NUM_THREADS"] == "1"
+    finally:
+        cluster.close()
+
+
+def test_points_per_batch_is_checked_before_anything_runs(tmp_path):
+    with pytest.raises(ConfigError, match="points_per_batch must be at least 1, got 0"):
+        sweep(MASS, tmp_path / "out", progress=False, points_per_batch=0)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("values", "error"),
+    [
+        ((37.7, 0.21, 1e-300), ""),
+        ((float("nan"), float("inf"), -0.0), "MetricError: metric zeta is NaN: — non-ASCII, 'quoted'\nsecond line"),
+    ],
+)
+def test_a_point_file_is_what_xarray_writes_byte_for_byte(tmp_path, values, error):
+    """The point file the client writes with h5py is, byte for byte, the one xarray writes for
+    the same dataset (scalar metrics with units, the point's attributes)."""
+    import dask
+    import xarray as xr
+
+    spec = load_sweep(MASS)
+    point = {"encoder_mass_kg": 0.137}
+    content = '{"config": {"é": 1}}'
+    result = {"metrics": dict(zip(spec.metrics, values, strict=True)), "error": error, "wall_s": 1.25}
+    runner._write_point(tmp_path, "k", content, point, result, spec)
+    data = {m: ((), v, {"units": spec.units[m]}) for m, v in result["metrics"].items()}
+    attrs = {"point": json.dumps(point), "content": content, "error": error, "hash": "k", "wall_s": 1.25}
+    with dask.config.set(scheduler="synchronous"):
+        expected = bytes(xr.Dataset(data, attrs=attrs).to_netcdf(engine="h5netcdf"))
+    assert (tmp_path / "k.nc").read_bytes() == expected
 
 
 def test_a_killed_worker_loses_no_point(client, tmp_path):

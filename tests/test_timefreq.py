@@ -21,13 +21,14 @@ def test_ridge_follows_a_linear_chirp():
 
 
 def test_envelope_of_an_amplitude_modulated_sine():
-    """The Hilbert envelope of a 60-Hz sine modulated by 30 % at 0.5 Hz, within 0.01 of the
-    modulation away from the record's ends (their ringing decays within the 0.5 s left out)."""
+    """The Hilbert envelope of a 60-Hz sine modulated by 30 % at 0.5 Hz, within 5e-11 of the
+    modulation away from the record's ends (whole cycles of both: the FFT's analytic signal is
+    exact up to rounding, measured 2.6e-13; the ends' ringing decays within the 0.5 s left out)."""
     t = np.arange(int(4 * FS)) / FS
     a = 1 + 0.3 * np.sin(2 * np.pi * 0.5 * t)
     env = envelope(a * np.sin(2 * np.pi * 60 * t), FS)
     inner = (t > 0.5) & (t < 3.5)
-    np.testing.assert_allclose(env[inner], a[inner], atol=0.01)
+    np.testing.assert_allclose(env[inner], a[inner], rtol=0, atol=5e-11)
 
 
 def test_too_long_window_is_refused():

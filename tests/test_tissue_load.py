@@ -172,7 +172,8 @@ def test_named_loads_match_the_model(load_fmu):
 def test_load_rests_at_its_equilibrium(load_fmu, tmp_path, name):
     """Tip held at x_eq from the start: the load stays at rest, the force is -F_pre and the skin at x_eq - delta_pre.
 
-    Starting exactly at the equilibrium, nothing should move: tolerances are rounding (1e-12 m, 1e-9 N).
+    Starting exactly at the equilibrium, nothing should move: tolerances are rounding, 100 times
+    what is measured (1e-16 m and 5e-14 N; measured 1e-19 m and 4e-16 N, 1 ulp of the force).
     """
     p = load_parameters(name)
     eq = equilibrium(p)
@@ -183,10 +184,10 @@ def test_load_rests_at_its_equilibrium(load_fmu, tmp_path, name):
         F, Fc, delta, x_skin, x_cone_eq = inst.get(["F_tissue", "F_contact", "delta", "x_skin", "x_cone_eq"])
     finally:
         inst.close()
-    assert abs(F + p["F_pre"]) < 1e-9 and abs(Fc - p["F_pre"]) < 1e-9
-    assert abs(delta - eq["delta_pre"]) < 1e-12
-    assert abs(x_skin - eq["x_skin_eq"]) < 1e-12
-    assert abs(x_cone_eq - eq["x_eq"]) < 1e-15
+    assert abs(F + p["F_pre"]) < 5e-14 and abs(Fc - p["F_pre"]) < 5e-14
+    assert abs(delta - eq["delta_pre"]) < 1e-16
+    assert abs(x_skin - eq["x_skin_eq"]) < 1e-16
+    assert abs(x_cone_eq - eq["x_eq"]) < 1e-16
 
 
 @pytest.mark.parametrize("name", LOAD_NAMES)
@@ -194,8 +195,10 @@ def test_vibrator_settles_to_the_preloaded_equilibrium(plant_fmu, tmp_path, name
     """From the unloaded rest (cone at 0) the vibrator settles where suspension, mount and tissue carry F_pre.
 
     x_base = -F_pre / k_mount, x_cone = x_base - F_pre / k_susp. The start transient (a kick of
-    F_pre (1 + k_skin / k_vibrator)) decays with the loaded mode, e^(-zeta w t) < 1e-10 after 0.4 s;
-    tolerance 1e-9 of the displacements. Started at that equilibrium instead, nothing moves (1e-12 m).
+    F_pre (1 + k_skin / k_vibrator)) decays with the loaded mode, e^(-zeta w t) < 1e-10 after 0.4 s
+    (an upper bound: measured 6e-15 of the displacements, 2e-15 of the force, what rounding leaves);
+    tolerances 1e-12 of the displacements and 5e-13 of F_pre. Started at that equilibrium instead,
+    nothing moves (1e-16 m: measured 4e-19 m).
     """
     sp = speaker_parameters(plant_fmu)
     p = load_parameters(name, sp)
@@ -210,11 +213,12 @@ def test_vibrator_settles_to_the_preloaded_equilibrium(plant_fmu, tmp_path, name
             x_base = inst.get(["speaker.base.s"])[0]
         finally:
             inst.close()
-        tol = 1e-9 * abs(rest["speaker.cone.s"]) if not states else 1e-12
+        tol = 1e-12 * abs(rest["speaker.cone.s"]) if not states else 1e-16
         assert abs(x_cone - rest["speaker.cone.s"]) < tol, label
-        assert abs(x_base - rest["speaker.base.s"]) < max(tol, 1e-15), label
+        base_tol = 1e-12 * abs(rest["speaker.base.s"]) if not states else 1e-16  # measured 5e-21 m
+        assert abs(x_base - rest["speaker.base.s"]) < base_tol, label
         assert abs(x_skin - eq["x_skin_eq"]) < tol, label
-        assert abs(F + p["F_pre"]) < 1e-6 * p["F_pre"], label
+        assert abs(F + p["F_pre"]) < 5e-13 * p["F_pre"], label
 
 
 @pytest.mark.parametrize("name", LOAD_NAMES)
@@ -224,7 +228,9 @@ def test_contact_lost_when_the_tip_is_pulled_away(load_fmu, tmp_path, name):
     Closed form of the smoothed law at the gap g = x_skin - x_cone: F = k_skin (sqrt(g^2 + w^2) - g) / 2
     (about k_skin w^2 / (4 g), under 1 mN), which also shifts the skin by F / k_tendon. After 0.2 s the
     overdamped tissue mode (slowest pole about k_tendon / d_tendon = 190 1/s) has settled to 1e-16.
-    Tolerances: 1e-3 relative on that residual force, 1e-12 m on the skin position.
+    Tolerances: 1e-10 relative on that residual force (measured 7e-16: the FMU rounds as numpy does,
+    but sqrt(g^2 + w^2) - g cancels 4 g^2 / w^2 = 1e4 times, so a compiler that fuses multiply-adds
+    may move it by 2e-12), 2e-15 m on the skin position (measured 2e-17 m).
     """
     p = load_parameters(name)
     eq = equilibrium(p)
@@ -244,8 +250,8 @@ def test_contact_lost_when_the_tip_is_pulled_away(load_fmu, tmp_path, name):
         inst.close()
     assert force < 1e-3 * p["F_pre"]
     assert delta < -0.99e-3  # separated by about the 1 mm gap
-    assert abs(Fc / force - 1) < 1e-3 and abs(F + Fc) < 1e-15
-    assert abs(x_skin_fmu - x_skin) < 1e-12
+    assert abs(Fc / force - 1) < 1e-10 and abs(F + Fc) < 1e-15
+    assert abs(x_skin_fmu - x_skin) < 2e-15
 
 
 def run_load(inst, x_of_t, v_of_t, h, t_end):
@@ -305,28 +311,30 @@ def test_load_dynamic_stiffness_around_the_preload(load_fmu, tmp_path, name):
     """Linearised at the preloaded equilibrium, x_cone -> -F_tissue is K_c (m s^2 + K_t) / (m s^2 + K_c + K_t).
 
     The FMU is linearised by its exact directional derivatives (tendonvib.analysis.linearize);
-    tolerance 1e-7 in magnitude and 1e-5 degree, 1-1000 Hz, what rounding allows. Leaving out the
-    skin's damping or the smoothing's 2e-4 softening of k_skin would exceed it.
+    tolerance 5e-12 in magnitude and 1e-10 degree, 1-1000 Hz, 100 times what rounding leaves
+    (measured 2.6e-14 and 9e-13 degree, through ss2tf's LAPACK). Leaving out the skin's damping or
+    the smoothing's 2e-4 softening of k_skin would exceed it.
     """
     p = load_parameters(name)
     eq = equilibrium(p)
     lin = linearize_fmu(load_fmu, ["x_cone", "v_cone"], ["F_tissue"], p, {"x_cone": eq["x_eq"]})
     # v_cone = s x_cone
     H = control.ss2tf(lin[0, 0]) + control.ss2tf(lin[0, 1]) * s
-    assert_close_response(-H, tissue_dynamic_stiffness(p), [1, 5, 20, 38, 50, 100, 200, 1000], 1e-7, 1e-5, name)
+    assert_close_response(-H, tissue_dynamic_stiffness(p), [1, 5, 20, 38, 50, 100, 200, 1000], 5e-12, 1e-10, name)
 
 
 @pytest.mark.parametrize("name", LOAD_NAMES)
 def test_loaded_plant_transfer_function(plant_fmu, tmp_path, name):
     """VibratorOnTissue linearised at the preloaded equilibrium: u -> x_cone against Newton's law (cone, base, tissue).
 
-    Exact directional derivatives, as above; tolerance 1e-7 in magnitude and 1e-5 degree, 1-1000 Hz.
+    Exact directional derivatives, as above; tolerance 5e-9 in magnitude and 1e-6 degree, 1-1000 Hz
+    (measured 3.7e-11 and 6e-9 degree: the rounding of the 7-state ss2tf, largest at 1 kHz).
     """
     sp = speaker_parameters(plant_fmu)
     p = load_parameters(name, sp)
     params = {f"load.{k}": v for k, v in LOADS[name].items()}
     lin = linearize_fmu(plant_fmu, ["u"], ["x_cone"], params, plant_equilibrium_states(sp, p))
-    assert_close_response(lin, loaded_plant_tf(sp, p), [1, 5, 20, 38, 50, 60, 100, 300, 1000], 1e-7, 1e-5, name)
+    assert_close_response(lin, loaded_plant_tf(sp, p), [1, 5, 20, 38, 50, 60, 100, 300, 1000], 5e-9, 1e-6, name)
 
 
 @pytest.mark.parametrize("name", LOAD_NAMES)
@@ -337,7 +345,8 @@ def test_loaded_plant_sine_response(plant_fmu, tmp_path, name, f_hz):
     At 0.02 V the indentation swings by under 2 % of delta_pre, so the contact's nonlinearity moves the
     fundamental by ~(2 %)^2 (measured: under 1e-6). The input is held over 20 us steps at its midpoint
     value, which scales the response by 1 - (w h)^2 / 24 (7e-6 at 100 Hz); the transient from the
-    equilibrium start has decayed below 1e-9 after 0.25 s. Tolerance 1e-4 in magnitude and 0.01 degree.
+    equilibrium start has decayed below 1e-9 after 0.25 s. Tolerance 1e-4 in magnitude (the hold's
+    7e-6, measured 6.6e-6) and 1e-5 degree (the midpoint hold shifts no phase: measured 5e-8 degree).
     """
     sp = speaker_parameters(plant_fmu)
     p = load_parameters(name, sp)
@@ -361,14 +370,15 @@ def test_loaded_plant_sine_response(plant_fmu, tmp_path, name, f_hz):
     expected = complex(np.squeeze(loaded_plant_tf(sp, p)(1j * w)))
     ratio = measured / expected
     assert abs(abs(ratio) - 1) < 1e-4, f"|H| off by {abs(ratio) - 1:.2e}"
-    assert abs(np.degrees(np.angle(ratio))) < 0.01, f"phase off by {np.degrees(np.angle(ratio)):.2e} deg"
+    assert abs(np.degrees(np.angle(ratio))) < 1e-5, f"phase off by {np.degrees(np.angle(ratio)):.2e} deg"
 
 
 @pytest.mark.parametrize("model", ["Vibrator.TissueLoad", "Vibrator.VibratorOnTissue"])
 def test_fmus_validate_and_agree_as_model_exchange_and_cosimulation(model, tmp_path):
     """fmpy validates the FMU, every interface variable has a unit and a description, and CVode (ME,
-    rtol 1e-8) and the FMU's own RK4 (CS) agree over 0.3 s within 2e-3 of each output's peak
-    (CVode's step-to-step noise on outputs that are derivatives). The contact law is nonlinear, so
+    rtol 1e-8) and the FMU's own RK4 (CS) agree over 0.3 s within 5e-6 of each output's peak
+    (measured 5e-8 at most), and 1e-4 for the base's acceleration, which carries CVode's
+    step-to-step noise (measured 1.1e-6). The contact law is nonlinear, so
     there is no transfer function to pin these to; the closed forms above are the reference, and
     this checks that the two interfaces of one binary integrate the same equations.
 
@@ -395,4 +405,5 @@ def test_fmus_validate_and_agree_as_model_exchange_and_cosimulation(model, tmp_p
     for name in outputs:
         scale = max(np.max(np.abs(me[name])), 1e-300)
         assert np.all(np.isfinite(cs[name])), name
-        np.testing.assert_allclose(cs[name], me[name], rtol=0, atol=2e-3 * scale, err_msg=name)
+        tol = 1e-4 if name == "a_base" else 5e-6
+        np.testing.assert_allclose(cs[name], me[name], rtol=0, atol=tol * scale, err_msg=name)

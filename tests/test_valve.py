@@ -41,13 +41,14 @@ def test_the_controllers_model_is_the_modelica_model(actuator):
 
 
 def test_the_force_map_and_its_inverse():
-    """Unsaturated the force is i^2 K_L / (2 (g + g_0)^2) (to 1e-3 relative at u = 0.02, where the
-    tanh series' next term is u^2 / 3 ~ 1e-4 of it); deep saturation tends to lambda_s^2 log 2 /
-    K_L; current_for inverts F(i, g) to 20 A / 2^40."""
+    """Unsaturated the force is i^2 K_L / (2 (g + g_0)^2) (to 1e-5 relative at u = L i / lambda_s
+    = 1.3e-3, where the series' next term is -u^2 / 2 = -9e-7 of it: measured so); deep saturation
+    tends to lambda_s^2 log 2 / K_L (to 5e-11 at u = 4.5e3: measured 4e-13, the rounding of two terms
+    u times the result that cancel); current_for inverts F(i, g) to 20 A / 2^40."""
     md = ActuatorModel()
     g, i = 5e-3, 0.05
-    np.testing.assert_allclose(md.magnet_force(i, g), i**2 * md.K_L / (2 * (g + md.g_0) ** 2), rtol=1e-3)
-    assert md.magnet_force(1e4, md.g_res) == pytest.approx(md.max_force(), rel=2e-2)
+    np.testing.assert_allclose(md.magnet_force(i, g), i**2 * md.K_L / (2 * (g + md.g_0) ** 2), rtol=1e-5)
+    assert md.magnet_force(1e4, md.g_res) == pytest.approx(md.max_force(), rel=5e-11)
     forces = np.array([5.0, 50.0, 300.0])
     currents = md.current_for(forces, 1e-3, 20.0)
     np.testing.assert_allclose(md.magnet_force(currents, 1e-3), forces, rtol=1e-9)
@@ -77,14 +78,15 @@ def test_the_flux_plan_lands_within_the_supply(side):
 
 def test_fitted_velocity_of_a_parabola_is_the_window_mean():
     """On x = v0 t + a t^2 / 2 sampled at 20 kHz the fit's slope is the velocity at the window's
-    mean time (to rounding, 1e-9 m/s), within fit_error_bound of the impact velocity."""
+    mean time (to rounding, 2e-11 m/s: measured 1.4e-13), within fit_error_bound of the impact
+    velocity."""
     t = np.arange(400) / RATE
     v0, a = 0.5, -800.0
     x = v0 * t + 0.5 * a * t**2
     for offset in (0.01, 0.3, 0.99):  # the impact between the last sample before it and the next
         impact = t[200] + offset / RATE
         fitted = fitted_velocities(t, x, [impact])[0]
-        assert fitted == pytest.approx(v0 + a * (t[200] - (FIT_SAMPLES - 1) / 2 / RATE), abs=1e-9)
+        assert fitted == pytest.approx(v0 + a * (t[200] - (FIT_SAMPLES - 1) / 2 / RATE), abs=2e-11)
         assert abs(fitted - (v0 + a * impact)) <= fit_error_bound(a, RATE, 0.0)
 
 

@@ -21,6 +21,8 @@ import numpy as np
 
 from tendonvib.errors import ConfigError, IdentificationError
 
+__all__ = ["refusal"]
+
 #: A residual is within what the noise explains at or below max(MISFIT, NOISE_FACTOR x noise).
 MISFIT, NOISE_FACTOR = 0.02, 2.0
 #: Rational orders tried, (numerator, denominator) degrees.
@@ -35,7 +37,7 @@ def within_noise(fit) -> tuple[bool, float]:
 
 def candidates(job, refused) -> list[tuple[str, dict]]:
     """(the Python keywords, changes to the job's settings) for each alternative worth trying."""
-    out = []
+    out: list[tuple[str, dict]] = []
     if job.settings.model_order is None:
         other = "bl" if refused.intersample == "zoh" else "zoh"
         out.append((f'intersample="{other}"', {"intersample": other}))
@@ -61,7 +63,25 @@ def misfit(refused) -> bool:
 
 
 def refusal(exc: IdentificationError, job, run_job) -> IdentificationError:
-    """``exc`` with the alternatives that pass (module docstring), if it refused a fit."""
+    """``exc`` with the alternatives that pass (module docstring), if it refused a fit.
+
+    Parameters
+    ----------
+    exc : IdentificationError
+        The refusal; its ``fit`` attribute is the refused fit (without one, nothing is tried).
+    job : tendonvib.analysis.identify.Job
+        What the refused fit was run with.
+    run_job : callable
+        ``run_job(job, notes) -> (frf, fit, intersample)``, the pipeline each alternative is run
+        through (:func:`tendonvib.analysis.identify.run_job`).
+
+    Returns
+    -------
+    IdentificationError
+        ``exc`` itself if it refused no residual; otherwise a new refusal naming the first
+        alternative that passes, with its residual, and the others (or saying none does),
+        with the refused fit as its ``fit``.
+    """
     refused = getattr(exc, "fit", None)
     if refused is None or not misfit(refused):
         return exc

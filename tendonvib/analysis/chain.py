@@ -25,13 +25,62 @@ from __future__ import annotations
 from tendonvib.cosim.rig import ANALOG_DESIGN_V_PER_M, MeasurementChain, Rig
 from tendonvib.errors import ConfigError
 
-__all__ = ["CHAINS", "MeasurementChain", "acceleration_chain", "analog_chain", "chain_for", "digital_chain"]
+__all__ = [
+    "CHAINS",
+    "MeasurementChain",
+    "acceleration_chain",
+    "analog_chain",
+    "chain_for",
+    "digital_chain",
+    "is_chain_file",
+]
 
 CHAINS = ("none", "analog", "digital")
 
 
+def is_chain_file(chain) -> bool:
+    """Whether ``chain`` names a chain calibration file (a path, or a name ending in ``.json``)
+    rather than one of :data:`CHAINS`.
+
+    Parameters
+    ----------
+    chain : str, path, dict or MeasurementChain
+        The ``chain`` argument of identification (a dict: a calibration's content).
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> is_chain_file("chain.json"), is_chain_file("analog")
+    (True, False)
+    """
+    from pathlib import PurePath
+
+    if isinstance(chain, dict):
+        return True
+    return isinstance(chain, PurePath) or (isinstance(chain, str) and chain.lower().endswith(".json"))
+
+
 def acceleration_chain(factor: float = 1.0) -> MeasurementChain:
-    """``factor s^2``: an acceleration channel of a displacement plant."""
+    """``factor s^2``: an acceleration channel of a displacement plant.
+
+    Parameters
+    ----------
+    factor : float
+        The channel's unit per (displacement unit per s^2).
+
+    Returns
+    -------
+    MeasurementChain
+        The chain ``factor s^2``.
+
+    Examples
+    --------
+    >>> acceleration_chain(2.0).continuous([1.0])  # -(2 pi)^2 * 2 at 1 Hz
+    array([-78.95683521+0.j])
+    """
     return MeasurementChain("acceleration", (float(factor), 0.0, 0.0), (1.0,), parameters={"factor": factor})
 
 
@@ -56,8 +105,33 @@ def _design_scale(kind: str, unit: str, per_m: float) -> tuple[float, str]:
 def chain_for(
     kind: str, fs_hz: float | None, config: dict | None, channel: str, unit: str, file: str | None = None
 ) -> MeasurementChain:
-    """The ``kind`` chain (``"analog"`` or ``"digital"``) of ``channel``, a recording at ``fs_hz``
-    in ``unit``, with the run's configuration ``config`` (stored in ``file``) if it has one."""
+    """The ``kind`` chain of ``channel``, with the run's configuration if it has one.
+
+    Parameters
+    ----------
+    kind : str
+        ``"analog"`` or ``"digital"``.
+    fs_hz : float or None
+        Sampling rate of the recording, Hz (None: the analog path, which needs none).
+    config : dict or None
+        The run's configuration (None: the nominal rig).
+    channel : str
+        The recorded channel.
+    unit : str
+        Its displacement unit (a length; mm otherwise).
+    file : str, optional
+        The file ``config`` is stored in, for messages.
+
+    Returns
+    -------
+    MeasurementChain
+        Plant displacement in ``unit`` -> the channel.
+
+    Raises
+    ------
+    ConfigError
+        If ``kind`` is unknown, or the run's configuration records the channel from another path.
+    """
     if kind not in ("analog", "digital"):
         raise ConfigError(f"chain (kind) must be one of {', '.join(CHAINS)}, got {kind!r}")
     rig = Rig.from_config(config, file, fs_hz) if config else Rig.nominal(fs_hz)
@@ -83,6 +157,20 @@ def analog_chain(config: dict | None = None, channel: str = "", unit: str = "mm"
 
     With a run configuration, the channel's record ``scale`` (its value per volt of the
     integrator's output) is used; without one, the circuit's design of 1 V per mm.
+
+    Parameters
+    ----------
+    config : dict, optional
+        The run's configuration.
+    channel : str
+        The recorded channel.
+    unit : str
+        The displacement's unit (a length; mm by default).
+
+    Returns
+    -------
+    MeasurementChain
+        The analog path (:func:`chain_for`).
     """
     return chain_for("analog", None, config, channel, unit)
 
@@ -93,5 +181,21 @@ def digital_chain(fs_hz: float, config: dict | None = None, channel: str = "", u
     With a run configuration: the integrating block's order, cut-off and sensitivity, and the
     channel's record scale. Without one: the paper's order 2 and 1 Hz, a sensitivity equal to
     the conditioning's declared gain to the ADC, and an output in ``unit``.
+
+    Parameters
+    ----------
+    fs_hz : float
+        Sampling rate of the recording, Hz.
+    config : dict, optional
+        The run's configuration.
+    channel : str
+        The recorded channel.
+    unit : str
+        The displacement's unit (a length; mm by default).
+
+    Returns
+    -------
+    MeasurementChain
+        The digital path (:func:`chain_for`).
     """
     return chain_for("digital", fs_hz, config, channel, unit)

@@ -66,6 +66,8 @@ from tendonvib.signals.second_order import response_parts
 if TYPE_CHECKING:  # python-control is imported when used (it imports matplotlib)
     import control
 
+__all__ = ["FitResult", "MeasuredModel", "fit_rational", "fit_second_order", "refuse_if_not_credible"]
+
 INTERSAMPLE = ("zoh", "bl")
 #: Largest part of the response the estimated noise may make up (relative, weighted like the residual).
 NOISE_LIMIT = 0.5
@@ -82,15 +84,48 @@ _OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 class FitResult:
     """A fitted model.
 
-    ``params``: for Eq. (3) ``K`` (output unit per input unit), ``zeta`` (-), ``wn_rad_s``
-    (rad/s); for a rational model ``b0..bm`` and ``a0..a(n-1)`` (``B(s) / A(s)``, A monic,
-    coefficients of ascending powers of s); ``delay_s`` when a delay is fitted.
-    ``residual``: sqrt(sum w |M - H|^2 / sum w |H|^2), the normalised fit error.
-    ``noise_residual``: the part of it the estimated variance explains (NaN if unknown).
     ``model`` is the plant G (Eq. 3 or rational) as a python-control ``TransferFunction``
     (built when first used: python-control is slow to import); :meth:`measured_response` is
-    what the recorded channel should follow (with the chain and the hold). ``problems`` lists
-    what makes the fit not credible (empty if nothing does).
+    what the recorded channel should follow (with the chain and the hold).
+
+    Parameters
+    ----------
+    model : control.TransferFunction or None
+        The plant G; None: built from ``polynomial`` when first used.
+    params : dict of str to float
+        For Eq. (3) ``K`` (output unit per input unit), ``zeta`` (-), ``wn_rad_s`` (rad/s); for a
+        rational model ``b0..bm`` and ``a0..a(n-1)`` (``B(s) / A(s)``, A monic, coefficients of
+        ascending powers of s); ``delay_s`` when a delay is fitted.
+    stderr : dict of str to float
+        Standard error of each parameter, in its unit.
+    residual : float
+        ``sqrt(sum w |M - H|^2 / sum w |H|^2)``, the normalised fit error, -.
+    delay_s : float
+        Fitted delay, s (0: none).
+    f_hz, weights, H : numpy.ndarray, optional
+        The bins fitted (Hz), their weights and the estimate there.
+    polynomial : tuple, optional
+        ``(num, den)`` of G, descending powers of s.
+    noise_residual : float
+        The part of the residual the estimated variance explains, - (NaN if unknown).
+    cost : float
+        The optimiser's final cost J.
+    status : str
+        The optimiser's return status.
+    intersample : str
+        ``"zoh"`` or ``"bl"``, as fitted (:class:`MeasuredModel`).
+    fs_hz : float, optional
+        Sampling rate of the data, Hz.
+    chain : MeasurementChain, optional
+        The measurement chain fitted with G.
+    sampled : str, optional
+        Sampling instant, ``"before"`` or ``"after"`` (:class:`MeasuredModel`).
+    bounds : dict, optional
+        The bounds the parameters were fitted within (``zeta``, -; ``wn_rad_s``, rad/s).
+    problems : list of str, optional
+        What makes the fit not credible (empty if nothing does).
+    starts : list of dict, optional
+        The optimiser's starts (name, ``zeta0``, ``wn0_rad_s``) and the cost and status each ended with.
     """
 
     def __init__(
@@ -130,6 +165,7 @@ class FitResult:
 
     @property
     def model(self) -> control.TransferFunction:
+        """The plant G as a python-control ``TransferFunction`` (without the delay)."""
         if self._model is None and self.polynomial is not None:
             import control
 
@@ -140,7 +176,18 @@ class FitResult:
         return f"FitResult(params={self.params}, residual={self.residual:.3g}, status={self.status!r})"
 
     def response(self, f_hz: np.ndarray) -> np.ndarray:
-        """The plant's G(j 2 pi f) exp(-j 2 pi f delay), complex."""
+        """The plant's ``G(j 2 pi f) exp(-j 2 pi f delay)``.
+
+        Parameters
+        ----------
+        f_hz : numpy.ndarray
+            Frequencies, Hz.
+
+        Returns
+        -------
+        numpy.ndarray
+            The response, complex, output unit per input unit; at least 1-D.
+        """
         s = 2j * np.pi * np.asarray(f_hz, dtype=float)
         if self._model is None and self.polynomial is not None:
             g = np.polyval(self.polynomial[0], s) / np.polyval(self.polynomial[1], s)
@@ -149,7 +196,18 @@ class FitResult:
         return np.atleast_1d(g) * np.exp(-s * self.delay_s)
 
     def measured_response(self, f_hz: np.ndarray) -> np.ndarray:
-        """The model of the recorded channel: with the chain and the hold the fit used."""
+        """The model of the recorded channel: with the chain and the hold the fit used.
+
+        Parameters
+        ----------
+        f_hz : numpy.ndarray
+            Frequencies, Hz.
+
+        Returns
+        -------
+        numpy.ndarray
+            The response, complex (:meth:`response` for a rational model).
+        """
         if not {"K", "zeta", "wn_rad_s"} <= set(self.params):
             return self.response(f_hz)
         m = MeasuredModel(
@@ -161,8 +219,22 @@ class FitResult:
         return np.asarray(re) + 1j * np.asarray(im)
 
     def peak_and_bandwidth_hz(self, f_max_hz: float = 500.0, n: int = 100000) -> tuple[float, float]:
-        """Resonance (frequency of the largest |G|, Hz) and -3 dB bandwidth (first frequency where
-        |G| < |G(0)| / sqrt(2), Hz; NaN if none up to ``f_max_hz``), on a grid of ``n`` points."""
+        """Resonance and -3 dB bandwidth of G, on a grid from 0.01 Hz.
+
+        Parameters
+        ----------
+        f_max_hz : float
+            Top of the grid, Hz.
+        n : int
+            Points of the grid.
+
+        Returns
+        -------
+        peak_hz : float
+            Frequency of the largest |G|, Hz.
+        bandwidth_hz : float
+            First frequency where |G| < |G(0)| / sqrt(2), Hz; NaN if none up to ``f_max_hz``.
+        """
         f = np.linspace(0.01, f_max_hz, n)
         g = np.abs(self.response(f))
         below = np.flatnonzero(g < g[0] / np.sqrt(2))
@@ -230,6 +302,27 @@ class MeasuredModel:
     step-invariant discretisation, what ``scipy.signal.cont2discrete(..., "zoh")`` with
     ``dlsim`` gives). This matters only where ``G H`` has a direct feedthrough D (an
     acceleration fitted as ``s^2 G``): ``y_k = C x_k + D u_(k-1)`` before, ``+ D u_k`` after.
+
+    Parameters
+    ----------
+    f_hz : numpy.ndarray
+        The bins, Hz.
+    intersample : str
+        ``"bl"`` or ``"zoh"``.
+    fs_hz : float, optional
+        Sampling rate of the data, Hz (needed for ``"zoh"``).
+    chain : MeasurementChain, optional
+        The known measurement chain ``H D``.
+    omega0 : float, optional
+        Normalising angular frequency, rad/s (default: the band's geometric centre).
+    sampled : str
+        Sampling instant, ``"before"`` or ``"after"``.
+
+    Raises
+    ------
+    ConfigError
+        If ``intersample`` or ``sampled`` is unknown, ``"zoh"`` lacks ``fs_hz``, or the chain is
+        improper by more than ``s^2``.
     """
 
     def __init__(
@@ -259,6 +352,7 @@ class MeasuredModel:
             if chain is not None:
                 self.M = chain.continuous(f)
             return
+        assert fs_hz is not None  # zoh: checked above
         self.T = self.omega0 / fs_hz
         wt = self.w * self.T
         self.z1 = (np.cos(wt), -np.sin(wt))  # z^-1
@@ -305,6 +399,18 @@ class MeasuredModel:
         return out
 
     def normalise(self, wn_rad_s):
+        """A natural frequency in units of ``omega0``, as :meth:`evaluate` takes it.
+
+        Parameters
+        ----------
+        wn_rad_s : float or casadi expression
+            Natural frequency, rad/s.
+
+        Returns
+        -------
+        float or casadi expression
+            ``wn_rad_s / omega0``, -.
+        """
         return wn_rad_s / self.omega0
 
     def _split(self, be, a1, a0):
@@ -358,7 +464,26 @@ class MeasuredModel:
         return A + re, im
 
     def evaluate(self, be, K, zeta, wn, tau=0.0):
-        """(re, im) of the model at the bins; ``wn`` normalised by ``omega0``, ``tau`` times ``omega0``."""
+        """``(re, im)`` of the model at the bins.
+
+        Parameters
+        ----------
+        be : arithmetic backend
+            Numpy's or CasADi's arithmetic (the module's ``_NP`` or ``_CA``).
+        K : float or casadi expression
+            Static gain, output unit per input unit.
+        zeta : float or casadi expression
+            Damping ratio, -.
+        wn : float or casadi expression
+            Natural frequency normalised by ``omega0`` (:meth:`normalise`), -.
+        tau : float or casadi expression
+            Delay times ``omega0``, -.
+
+        Returns
+        -------
+        re, im : numpy.ndarray or casadi expression
+            Real and imaginary parts of the recorded channel's model.
+        """
         if self.intersample == "bl":
             out = response_parts(K, zeta, wn, self.w)
             if self.M is not None:
@@ -430,6 +555,7 @@ def _select(frf: FRF | tuple, band: tuple[float, float] | None, fs_hz: float | N
 
 
 def _variance_weights(data: _Data) -> np.ndarray:
+    assert data.variance is not None  # called only for data with a variance
     floor = (VARIANCE_FLOOR * np.max(np.abs(data.H))) ** 2 + 1e-300
     return 1.0 / np.maximum(np.where(np.isfinite(data.variance), data.variance, np.inf), floor)
 
@@ -621,7 +747,8 @@ def _best_instant(problem: tuple, intersample: str, chain, sampled: str, start) 
     """The fit of Eq. (3) for the sampling instant asked, or of the lower cost of both
     (``sampled="auto"``); ``problem`` is (data, weights, wn range, delay, delay bound)."""
     data, w, wn_range, delay, tau_max = problem
-    fits, failure = [], None
+    fits: list[FitResult] = []
+    failure: IdentificationError | None = None
     for instant in ("before", "after") if sampled == "auto" else (sampled,):
         model = MeasuredModel(data.f, intersample, data.fs_hz, chain, sampled=instant)
         if fits and not model.feedthrough:
@@ -633,6 +760,7 @@ def _best_instant(problem: tuple, intersample: str, chain, sampled: str, start) 
         except IdentificationError as exc:  # the optimiser failed from every start
             failure = failure or exc
     if not fits:
+        assert failure is not None  # every instant tried failed
         raise failure
     return min(fits, key=lambda fit: fit.cost)
 
@@ -647,13 +775,27 @@ def _fit_weights(data: _Data, weight_band, weight: float, variance_weights: bool
 
 def _noise_residual(data: _Data, w: np.ndarray) -> float:
     """The normalised residual that the estimated variance of H explains."""
+    assert data.variance is not None  # called only for data with a variance
     var = np.where(np.isfinite(data.variance), data.variance, np.nan)
     return float(np.sqrt(np.nansum(w * var) / np.sum(w * np.abs(data.H) ** 2)))
 
 
 def refuse_if_not_credible(result: FitResult, check: bool = True) -> None:
-    """Raise :class:`IdentificationError` naming ``result.problems`` (with ``check``), if any;
-    the error's ``fit`` is the refused result (what :mod:`tendonvib.analysis.alternatives` starts from)."""
+    """Raise :class:`IdentificationError` naming ``result.problems`` (with ``check``), if any.
+
+    Parameters
+    ----------
+    result : FitResult
+        The fit.
+    check : bool
+        Refuse at all (False: never).
+
+    Raises
+    ------
+    IdentificationError
+        If ``check`` and the fit has problems; the error's ``fit`` is the refused result (what
+        :mod:`tendonvib.analysis.alternatives` starts from).
+    """
     if check and result.problems:
         error = IdentificationError("the fit is not credible: " + "; ".join(result.problems))
         error.fit = result
@@ -732,7 +874,7 @@ class _Eq3Problem:
         """(name, zeta, normalised wn) to start from: the best point of a (zeta, wn) grid, the peak,
         and a Levy/SK fit of the bins kept, the last two with the chain divided out."""
         zetas = np.geomspace(0.005, 3.0, 28)
-        wns = np.geomspace(*self.wn_bounds, 56)
+        wns = np.geomspace(self.wn_bounds[0], self.wn_bounds[1], 56)
         Z, W = np.meshgrid(zetas, wns, indexing="ij")
         _, cost = self.best_gain(Z.reshape(-1, 1), W.reshape(-1, 1))
         best = np.argsort(cost)[0]

@@ -49,6 +49,20 @@ from tendonvib.errors import ConfigError, IdentificationError, RecordingError
 if TYPE_CHECKING:  # python-control is imported when used (it imports matplotlib)
     import control
 
+__all__ = [
+    "FRF",
+    "MIN_AVERAGES",
+    "averages_of",
+    "default_nperseg",
+    "detect_period",
+    "equivalent_averages",
+    "estimate_frf",
+    "h1",
+    "periodic_frf",
+    "record_averages",
+    "segment_starts",
+]
+
 #: Equivalent independent averages that a derived segment length must give: where
 #: gamma^2 >= 0.9 the random error of |H1| is then at most 8.3 % (Bendat & Piersol eq. 9.90).
 MIN_AVERAGES = 8.0
@@ -62,7 +76,7 @@ MIN_NPERSEG = 64
 class FRF:
     """A frequency response estimate.
 
-    Attributes
+    Parameters
     ----------
     f_hz : array
         Frequencies, Hz.
@@ -111,14 +125,37 @@ class FRF:
 
     @property
     def resolution_hz(self) -> float:
+        """Line spacing, Hz (NaN with fewer than two bins)."""
         return float(self.f_hz[1] - self.f_hz[0]) if self.f_hz.size > 1 else float("nan")
 
     def band(self, f_min_hz: float, f_max_hz: float) -> FRF:
-        """The estimate restricted to ``f_min_hz <= f <= f_max_hz``."""
+        """The estimate restricted to ``f_min_hz <= f <= f_max_hz``.
+
+        Parameters
+        ----------
+        f_min_hz, f_max_hz : float
+            The band, Hz (inclusive).
+
+        Returns
+        -------
+        FRF
+            The estimate at those bins.
+        """
         return self.select((self.f_hz >= f_min_hz) & (self.f_hz <= f_max_hz))
 
     def select(self, mask: np.ndarray) -> FRF:
-        """The estimate at the bins where ``mask`` is true."""
+        """The estimate at the bins where ``mask`` is true.
+
+        Parameters
+        ----------
+        mask : numpy.ndarray
+            Boolean, one per bin.
+
+        Returns
+        -------
+        FRF
+            The estimate at those bins.
+        """
         var = None if self.variance is None else self.variance[mask]
         return replace(
             self, f_hz=self.f_hz[mask], H=self.H[mask], coherence=self.coherence[mask], Puu=self.Puu[mask], variance=var
@@ -157,6 +194,30 @@ def segment_starts(n: int, nperseg: int, overlap: float) -> np.ndarray:
 
     The number of segments is the smallest that keeps the step at most ``(1 - overlap)
     nperseg``; their starts are spread evenly (rounded) from 0 to ``n - nperseg``.
+
+    Parameters
+    ----------
+    n : int
+        Record length, samples.
+    nperseg : int
+        Segment length, samples.
+    overlap : float
+        Least fraction of overlap between segments, 0 <= overlap < 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        The starts, samples, int64.
+
+    Raises
+    ------
+    ConfigError
+        If a segment is longer than the record.
+
+    Examples
+    --------
+    >>> segment_starts(10, 4, 0.5)
+    array([0, 2, 4, 6])
     """
     if nperseg > n:
         raise ConfigError(f"a segment of {nperseg} samples is longer than the record ({n} samples)")
@@ -177,8 +238,29 @@ def _window_acf(window: np.ndarray) -> np.ndarray:
 
 
 def averages_of(window: np.ndarray, starts: np.ndarray) -> float:
-    """Equivalent number of independent averages of segments at ``starts`` (any spacing):
-    ``K^2 / sum_ij rho(|s_i - s_j|)^2``."""
+    """Equivalent number of independent averages of segments at ``starts`` (any spacing).
+
+    ``K^2 / sum_ij rho(|s_i - s_j|)^2``, with ``rho`` the window's normalised autocorrelation
+    (Welch 1967).
+
+    Parameters
+    ----------
+    window : numpy.ndarray
+        The segments' window, one value per sample.
+    starts : numpy.ndarray
+        The segments' starts, samples, increasing.
+
+    Returns
+    -------
+    float
+        The equivalent number of averages (``K`` for segments that do not overlap).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> averages_of(np.ones(4), np.array([0, 4, 8]))
+    3.0
+    """
     starts = np.asarray(starts, dtype=np.int64)
     k = starts.size
     length = len(window)
@@ -194,13 +276,49 @@ def averages_of(window: np.ndarray, starts: np.ndarray) -> float:
 
 
 def equivalent_averages(window: np.ndarray, step: int, n_segments: int) -> float:
-    """Welch's equivalent number of independent averages for segments ``step`` samples apart."""
+    """Welch's equivalent number of independent averages for segments ``step`` samples apart.
+
+    Parameters
+    ----------
+    window : numpy.ndarray
+        The segments' window, one value per sample.
+    step : int
+        Distance of consecutive segments, samples.
+    n_segments : int
+        Number of segments.
+
+    Returns
+    -------
+    float
+        The equivalent number of averages (:func:`averages_of`).
+    """
     return averages_of(window, np.arange(n_segments, dtype=np.int64) * int(step))
 
 
 def record_averages(n: int, nperseg: int, overlap: float = 0.75, window: str = "hann") -> float:
-    """Equivalent independent averages a record of ``n`` samples gives with Welch segments of
-    ``nperseg`` samples tiling it (:func:`segment_starts`)."""
+    """Equivalent independent averages a record gives with Welch segments tiling it.
+
+    Parameters
+    ----------
+    n : int
+        Record length, samples.
+    nperseg : int
+        Segment length, samples (the segments: :func:`segment_starts`).
+    overlap : float
+        Least fraction of overlap between segments, 0 <= overlap < 1.
+    window : str
+        ``"hann"`` or ``"boxcar"``.
+
+    Returns
+    -------
+    float
+        The equivalent number of averages (:func:`averages_of`).
+
+    Raises
+    ------
+    ConfigError
+        If the window is unknown or a segment is longer than the record.
+    """
     return averages_of(get_window(window, nperseg), segment_starts(n, nperseg, overlap))
 
 
@@ -218,6 +336,36 @@ def default_nperseg(
     0.61 Hz), halved until the record gives at least ``min_averages`` equivalent independent
     averages (:data:`MIN_AVERAGES`), and never longer than the record; at least
     :data:`MIN_NPERSEG` samples.
+
+    Parameters
+    ----------
+    n : int
+        Record length, samples.
+    fs_hz : float
+        Sampling rate, Hz.
+    resolution_hz : float
+        Line spacing aimed at, Hz (default: the paper's 20 kHz / 2**15).
+    min_averages : float
+        Fewest equivalent independent averages the record must give.
+    overlap : float
+        Least fraction of overlap between segments, 0 <= overlap < 1.
+    window : str
+        ``"hann"`` or ``"boxcar"``.
+
+    Returns
+    -------
+    int
+        The segment length, samples.
+
+    Raises
+    ------
+    RecordingError
+        If the record is shorter than :data:`MIN_NPERSEG` samples.
+
+    Examples
+    --------
+    >>> default_nperseg(2**20, 20000.0)  # the paper's 2**15 at 20 kHz
+    32768
     """
     if n < MIN_NPERSEG:
         raise RecordingError(f"the record has {n} samples; at least {MIN_NPERSEG} are needed")
@@ -322,6 +470,28 @@ def detect_period(u: np.ndarray, min_periods: int = 2, threshold: float = 0.8, m
     period is the smallest lag that is a local maximum with rho >= rho_max - max(1e-4,
     1 - rho_max), so that noise does not choose a multiple of the period, and a period that
     is not a whole number of samples loses to a multiple that is.
+
+    Parameters
+    ----------
+    u : numpy.ndarray
+        The input, any unit.
+    min_periods : int
+        Fewest whole periods the record must hold.
+    threshold : float
+        Least autocorrelation past the main lobe, 0 to 1.
+    max_samples : int
+        Samples used at most (the first ones).
+
+    Returns
+    -------
+    int or None
+        The period, samples (at least :data:`MIN_PERIOD`), or None if the input is not periodic.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> detect_period(np.tile(np.random.default_rng(0).standard_normal(100), 5))
+    100
     """
     u = np.asarray(u, dtype=float)[:max_samples]
     n = u.size
@@ -375,6 +545,30 @@ def periodic_frf(u: np.ndarray, y: np.ndarray, fs_hz: float, period: int, drop_f
     ``drop_first`` (default: when M >= 3). ``H = mean_m Y_m / mean_m U_m``; its variance,
     from the sample (co)variances of U and Y over the periods (Pintelon & Schoukens),
     ``(s_Y^2 + |H|^2 s_U^2 - 2 Re(conj(H) s_YU)) / (M |U|^2)``.
+
+    Parameters
+    ----------
+    u, y : numpy.ndarray
+        Input and output, sampled together at ``fs_hz``.
+    fs_hz : float
+        Sampling rate, Hz.
+    period : int
+        The input's period, samples (at least 8; :func:`detect_period`).
+    drop_first : bool, optional
+        Drop the first of the whole periods (the start transient); default: when there are 3 or more.
+
+    Returns
+    -------
+    FRF
+        The estimate (``method="periodic"``, ``window="boxcar"``, ``nperseg=period``), output
+        unit per input unit.
+
+    Raises
+    ------
+    RecordingError
+        If the signals are not 1-D of equal length, not finite, or hold fewer than 2 periods.
+    ConfigError
+        If ``fs_hz`` or ``period`` is invalid.
     """
     u, y = _check_signals(u, y)
     fs_hz = real("sampling rate (fs_hz)", fs_hz, positive=True, unit="Hz")

@@ -49,19 +49,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from tendonvib import units as _units
 from tendonvib.analysis import alternatives, stationarity
 from tendonvib.analysis import intersample as _intersample
-from tendonvib.analysis.chain import CHAINS, MeasurementChain, acceleration_chain, chain_for
+from tendonvib.analysis.chain import CHAINS, MeasurementChain, acceleration_chain, chain_for, is_chain_file
 from tendonvib.analysis.fit import FitResult, fit_rational, fit_second_order, refuse_if_not_credible
 from tendonvib.analysis.frf import FRF, MIN_AVERAGES, estimate_frf, h1, record_averages
 from tendonvib.analysis.recordings import check_magnitude, read_recording, uniform_signals
 from tendonvib.analysis.settings import INTERSAMPLE_OPTIONS, IdentifySettings
 from tendonvib.channels import Channels
-from tendonvib.checks import boolean, real, text
+from tendonvib.checks import boolean, real, suggestion, text
 from tendonvib.errors import ConfigError, IdentificationError, RecordingError
 from tendonvib.files import write_json
 
@@ -80,7 +81,27 @@ DELAY_MISFIT, DELAY_NOISE_FACTOR = 0.02, 2.0
 
 @dataclass
 class Identification:
-    """Result of :func:`identify`: the fit of the plant, the FRF estimate, and what was assumed."""
+    """Result of :func:`identify`: the fit of the plant, the FRF estimate, and what was assumed.
+
+    Parameters
+    ----------
+    fit : FitResult
+        The fit of the plant.
+    frf : FRF
+        The FRF estimate it was fitted to.
+    fs_hz : float
+        Sampling rate of the data, Hz.
+    input_name, output_name : str
+        The columns identified.
+    units : str
+        The unit of ``K`` (output unit per input unit).
+    settings : dict
+        The settings used.
+    output_kind : str
+        What the output measures (e.g. ``"displacement"``).
+    notes : list of str
+        What was assumed or decided on the way.
+    """
 
     fit: FitResult
     frf: FRF
@@ -95,7 +116,7 @@ class Identification:
     def summary(self) -> dict:
         """The JSON report: K (``K_unit``), zeta, wn (rad/s), fn (Hz), standard errors, quality, settings."""
         p, se = self.fit.params, self.fit.stderr
-        out = {k: p[k] for k in p}
+        out: dict[str, Any] = {k: p[k] for k in p}
         if "wn_rad_s" in p:
             out["fn_hz"] = p["wn_rad_s"] / (2 * np.pi)
         f = self.fit.f_hz
@@ -317,10 +338,11 @@ def run_job(job: Job, notes: list[str]) -> tuple[FRF, FitResult, str]:
     s = job.settings
     frf = _estimate(job.u, job.y, job.fs, job.estimator, s.band_hz, job.input_name)
     fit_args = (s.band_hz, s.weight_band_hz, s.weight)
-    fit_options = {"variance_weights": s.variance_weights, "max_residual": s.max_residual}
+    fit_options: dict[str, Any] = {"variance_weights": s.variance_weights, "max_residual": s.max_residual}
     if s.model_order is not None:
         _check_rational(job.chain, s.intersample, notes)
-        fit = fit_rational(frf, *s.model_order, *fit_args, bool(s.delay), check=True, **fit_options)
+        n_num, n_den = s.model_order
+        fit = fit_rational(frf, n_num, n_den, *fit_args, bool(s.delay), check=True, **fit_options)
         return frf, fit, "bl"
     fit_options |= {"chain": job.chain, "fs_hz": job.fs, "wn_range_hz": s.wn_range_hz, "sampled": s.sampled}
     fit_options["start"] = job.start
@@ -328,7 +350,7 @@ def run_job(job: Job, notes: list[str]) -> tuple[FRF, FitResult, str]:
     if used == "auto":
 
         def trial(name: str, with_delay: bool, start=None) -> FitResult:
-            options = fit_options | {"intersample": name, "start": start or job.start}
+            options: dict[str, Any] = fit_options | {"intersample": name, "start": start or job.start}
             result = fit_second_order(frf, *fit_args, with_delay, **options)
             memo[(id(frf), name, with_delay)] = (frf, result)
             return result
@@ -343,7 +365,18 @@ def run_job(job: Job, notes: list[str]) -> tuple[FRF, FitResult, str]:
     return frf, fit, used
 
 
-def _fit_eq3(u, y, frf: FRF, fit_args, fit_options: dict, delay, estimator: dict, nperseg, notes: list[str], memo):
+def _fit_eq3(
+    u,
+    y,
+    frf: FRF,
+    fit_args: tuple[Any, Any, Any],
+    fit_options: dict,
+    delay,
+    estimator: dict,
+    nperseg,
+    notes: list[str],
+    memo,
+):
     """Eq. (3) fitted (:func:`fit_second_order`), with a delay when asked or when the data show
     one (``delay=None``, see :func:`_delay_shown`), and a Welch estimate resolved for the resonance.
     ``memo``: (estimate, fit) already made, by (the estimate's id, intersample, delay)."""
@@ -366,7 +399,7 @@ def _fit_eq3(u, y, frf: FRF, fit_args, fit_options: dict, delay, estimator: dict
         smoothing = 0.5 * _line_spacing_fraction(frf, fit) ** 2 * fit.params["zeta"]  # zeta's bias, module docstring
         fit.stderr["zeta"] = float(np.hypot(fit.stderr["zeta"], smoothing))
     if fit.sampled is not None and fit_options["sampled"] == "auto":
-        notes.append(f"the output fits best as sampled just {fit.sampled} the command of its instant (--sampled)")
+        notes.append(f"the output fits best as sampled just {fit.sampled} the command of its instant (sampled)")
     return frf, fit
 
 
@@ -386,7 +419,7 @@ def _delay_shown(frf: FRF, fit: FitResult, fit_to, notes: list[str]) -> tuple[Fi
         return fit, False
     notes.append(
         f"a delay of {1e3 * trial.delay_s:.3g} ms is fitted: without it the normalised residual is {fit.residual:.3g} "
-        f"(noise explains {noise:.2g}), with it {trial.residual:.3g} (--no-delay to leave it out)"
+        f"(noise explains {noise:.2g}), with it {trial.residual:.3g} (delay=False to leave it out)"
     )
     return trial, True
 
@@ -406,6 +439,7 @@ def _resolved(u, y, frf: FRF, fit: FitResult, fit_to, estimator: dict, *, derive
         longer = 2 * frf.nperseg
         if longer > u.size or record_averages(u.size, longer, estimator["overlap"], frf.window) < MIN_AVERAGES_RESOLVED:
             break
+        assert frf.fs_hz is not None  # a Welch estimate has its rate
         frf = h1(u, y, frf.fs_hz, longer, estimator["overlap"], frf.window)
         fit = fit_to(frf)
     if frf.nperseg != first:
@@ -493,7 +527,13 @@ def _check_record(u: np.ndarray, y: np.ndarray, input_name: str, output_name: st
 
 
 def _chain(
-    chain: str | MeasurementChain, output_kind: str, out_u: _units.Unit, fs: float, config, output_name: str, notes
+    chain: str | Path | MeasurementChain,
+    output_kind: str,
+    out_u: _units.Unit,
+    fs: float,
+    config,
+    output_name: str,
+    notes,
 ) -> tuple[MeasurementChain | None, _units.Unit]:
     """The known response between the plant's displacement and the output (None: there is none),
     and the output's unit as K then has it: an integrated channel's length unit (mm unless
@@ -501,8 +541,21 @@ def _chain(
     is added to ``notes``."""
     if isinstance(chain, MeasurementChain):
         chain_obj = chain
+    elif is_chain_file(chain):
+        from tendonvib.analysis.calibration import calibrated_chain
+
+        length = out_u.name if out_u.kind == "length" else "mm"
+        chain_obj = calibrated_chain(chain, output_name, length)
+        where = chain.get("file", "given") if isinstance(chain, dict) else chain
+        notes.append(f"chain: the calibration of {where} for {output_name} (K in {length} per input unit)")
+        out_u = _units.parse_unit(length)
     else:
-        text("chain (chain)", chain, CHAINS)
+        chain = text("chain (chain)", chain)
+        if chain not in CHAINS:
+            raise ConfigError(
+                f"chain (chain) must be one of {', '.join(CHAINS)} or a chain file (.json), got {chain!r}"
+                f"{suggestion(chain, CHAINS)}"
+            )
         chain_obj = None
         if chain != "none":
             if output_kind == "acceleration":
@@ -545,7 +598,7 @@ def _check_rational(chain_obj: MeasurementChain | None, held: str, notes: list[s
     if chain_obj is not None:
         raise ConfigError("model_order fits the plant's own FRF: it cannot be combined with a chain or an acceleration")
     if held == "zoh":
-        notes.append("--order fits a continuous model: the hold of the command is not modelled (--intersample bl)")
+        notes.append('model_order fits a continuous model: the hold of the command is not modelled (intersample="bl")')
 
 
 def _column(rec: Channels, key, option: str) -> str:
@@ -568,7 +621,7 @@ def identify(
     time_column: str | int | None = None,
     resample: bool = False,
     encoding: str = "utf-8",
-    chain: str = "none",
+    chain: str | Path | dict = "none",
     allow_incomplete: bool = False,
     **options,
 ) -> Identification:
@@ -581,9 +634,8 @@ def identify(
     input_column, output_column : str or int
         Column names or 0-based indices.
     settings : IdentifySettings, optional
-        The options of the estimate and of the fit (default ``IdentifySettings()``: section
-        II-E's estimate and band, the intersample behaviour and sampling instant decided from
-        the data); see :class:`~tendonvib.analysis.settings.IdentifySettings`.
+        The options of the estimate and of the fit (default: section II-E's estimate and band,
+        the intersample behaviour and sampling instant decided from the data).
     output_kind : ``"displacement"`` or ``"acceleration"``, optional
         Default: from the output's unit (an acceleration unit means acceleration).
     output_unit, input_unit : str, optional
@@ -597,9 +649,10 @@ def identify(
         Interpolate non-uniform time stamps onto a uniform grid.
     encoding : str
         Text encoding of a CSV file.
-    chain : ``"none"``, ``"analog"`` or ``"digital"``
-        Divide out the integrator chain of an integrated displacement; its parameters come from
-        the run file's configuration when there is one, else from the Modelica start values.
+    chain : ``"none"``, ``"analog"``, ``"digital"``, a chain file or a calibration
+        Divide out the nominal integrator chain (from the run file's configuration, else the
+        Modelica start values), or the output's calibrated chain from a chain file or a
+        calibration (:func:`~tendonvib.analysis.calibration.calibrate_chain`).
     allow_incomplete : bool
         Identify a run file marked incomplete (an interrupted run) from what it holds, with a
         note saying how much of the run that is; refused otherwise.

@@ -34,6 +34,8 @@ import numpy as np
 
 from tendonvib.errors import IdentificationError
 
+__all__ = ["SEPARATION", "choose", "repeated_fraction", "separation"]
+
 #: Fraction of repeated consecutive samples at or above which the command is a staircase.
 STAIRCASE_FRACTION = 0.5
 #: |S| above which one model is chosen over the other (see the module docstring).
@@ -44,22 +46,76 @@ MISFIT = 0.02
 
 
 def repeated_fraction(u: np.ndarray) -> float:
-    """The fraction of consecutive samples of ``u`` that are equal (0 to 1)."""
+    """The fraction of consecutive samples of ``u`` that are equal (0 to 1).
+
+    Parameters
+    ----------
+    u : numpy.ndarray
+        The input samples, any unit.
+
+    Returns
+    -------
+    float
+        The fraction, 0 to 1.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> repeated_fraction(np.array([1.0, 1.0, 2.0, 2.0, 2.0]))
+    0.75
+    """
     return float(np.count_nonzero(np.diff(u) == 0) / max(u.size - 1, 1))
 
 
 def separation(r_zoh: float, r_bl: float, bins: int) -> float:
-    """The statistic S of the module docstring: > 0 when the continuous model fits better."""
+    """The statistic S of the module docstring: > 0 when the continuous model fits better.
+
+    Parameters
+    ----------
+    r_zoh, r_bl : float
+        Normalised residuals of the hold-equivalent and the continuous fits, -.
+    bins : int
+        Complex frequency bins ``m`` both were fitted to.
+
+    Returns
+    -------
+    float
+        ``S = (r_zoh^2 - r_bl^2) / (min(r_zoh, r_bl)^2 / (2 m - 3))``, -.
+
+    Examples
+    --------
+    >>> separation(0.01, 0.01, 100)
+    0.0
+    """
     best = max(min(r_zoh, r_bl), 1e-300)
     return float((r_zoh**2 - r_bl**2) / (best**2 / max(2 * bins - 3, 1)))
 
 
 def choose(u: np.ndarray, fit_to, delay: bool | None) -> tuple[str, str, dict]:
-    """``("zoh" | "bl", note, spread)`` for the input ``u``; ``fit_to(intersample, with_delay,
-    start=None)`` fits Eq. (3) to the estimate without refusing (a
-    :class:`~tendonvib.analysis.fit.FitResult`), from ``start`` (zeta, wn) if given. ``spread``
-    is empty unless the data do not tell the two apart: then the difference of the two fits'
-    K, zeta and wn, for the standard errors to include."""
+    """The intersample behaviour of the input ``u``, decided in the module docstring's two steps.
+
+    Parameters
+    ----------
+    u : numpy.ndarray
+        The input samples, any unit.
+    fit_to : callable
+        ``fit_to(intersample, with_delay, start=None)`` fits Eq. (3) to the estimate without
+        refusing (a :class:`~tendonvib.analysis.fit.FitResult`), from ``start`` (zeta, wn in
+        rad/s) if given.
+    delay : bool or None
+        The delay setting: fitted (True), not (False), or either (None: both without, and both
+        with one when neither fits within what the noise explains).
+
+    Returns
+    -------
+    intersample : str
+        ``"zoh"`` or ``"bl"``.
+    note : str
+        Which was chosen and why: the statistic and its threshold.
+    spread : dict
+        Empty unless the data do not tell the two apart: then the difference of the two fits'
+        ``K``, ``zeta`` and ``wn_rad_s``, for the standard errors to include.
+    """
     q = repeated_fraction(u)
     if q >= STAIRCASE_FRACTION:
         return (
@@ -91,7 +147,7 @@ def choose(u: np.ndarray, fit_to, delay: bool | None) -> tuple[str, str, dict]:
         (
             f"intersample auto: zoh, the paper's held command; the data do not tell it from a band-limited input "
             f"({residuals}, |S| = {abs(s):.3g} <= {SEPARATION:g}; {spread}; the standard errors include the "
-            "difference; --intersample bl to fit the other)"
+            'difference; intersample="bl" to fit the other)'
         ),
         {name: abs(zoh.params[name] - bl.params[name]) for name in ("K", "zeta", "wn_rad_s")},
     )

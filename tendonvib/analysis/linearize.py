@@ -20,6 +20,8 @@ from fmpy.fmi2 import FMU2Model
 
 from tendonvib.errors import FMUError
 
+__all__ = ["ModalSummary", "linearize_fmu", "modal_summary"]
+
 
 def linearize_fmu(
     fmu_path: Path | str,
@@ -112,7 +114,21 @@ def _derivative_columns(fmu: FMU2Model, unknowns: list[int], knowns: list[int]) 
 
 @dataclass
 class ModalSummary:
-    """Dominant (lowest-frequency oscillatory) mode and static gain of a SISO system."""
+    """Dominant (lowest-frequency oscillatory) mode and static gain of a SISO system.
+
+    Parameters
+    ----------
+    wn_rad_s : float
+        Natural frequency of the dominant mode, rad/s.
+    zeta : float
+        Its damping ratio, -.
+    static_gain : float
+        DC gain, output unit per input unit.
+    peak_hz : float
+        Frequency of the largest gain on the grid searched, Hz.
+    peak_gain : float
+        That gain, output unit per input unit.
+    """
 
     wn_rad_s: float
     zeta: float
@@ -127,7 +143,32 @@ class ModalSummary:
 
 
 def modal_summary(sys: control.StateSpace, f_min_hz: float = 0.1, f_max_hz: float = 1000.0) -> ModalSummary:
-    """Natural frequency (rad/s), damping ratio, static gain and resonance peak of a SISO system."""
+    """Natural frequency (rad/s), damping ratio, static gain and resonance peak of a SISO system.
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        The system (e.g. :func:`linearize_fmu`'s).
+    f_min_hz, f_max_hz : float
+        The band searched for the peak, Hz (4000 log-spaced points).
+
+    Returns
+    -------
+    ModalSummary
+        The lowest-frequency oscillatory pole's mode, the DC gain and the peak.
+
+    Raises
+    ------
+    ValueError
+        If the system has no oscillatory mode.
+
+    Examples
+    --------
+    >>> import control
+    >>> s = modal_summary(control.ss(control.tf([4e4], [1, 40, 4e4])))
+    >>> round(s.wn_rad_s, 6), round(s.zeta, 6), round(s.static_gain, 6)
+    (200.0, 0.1, 1.0)
+    """
     poles = np.asarray(sys.poles())
     oscillatory = poles[np.imag(poles) > 1e-9]
     if oscillatory.size == 0:

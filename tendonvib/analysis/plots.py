@@ -24,9 +24,34 @@ from tendonvib.analysis.timefreq import Spectrogram
 from tendonvib.errors import OutputError
 from tendonvib.files import atomic_output, check_output
 
+__all__ = [
+    "bode_plot",
+    "check_figure_path",
+    "new_figure",
+    "save_figure",
+    "spectrogram_plot",
+    "time_traces",
+    "unwrap_from",
+]
+
 
 def new_figure(nrows: int, height: float, sharex: bool = True):
-    """A column of ``nrows`` axes, 7 inches wide (Agg backend when there is no display)."""
+    """A column of ``nrows`` axes, 7 inches wide (Agg backend when there is no display).
+
+    Parameters
+    ----------
+    nrows : int
+        Number of axes.
+    height : float
+        Figure height, inches.
+    sharex : bool
+        Share the x axis.
+
+    Returns
+    -------
+    fig, axes
+        The ``Figure`` and its axes, as ``matplotlib.pyplot.subplots`` gives them.
+    """
     import matplotlib
 
     if not os.environ.get("DISPLAY") and matplotlib.get_backend().lower() not in (
@@ -40,9 +65,28 @@ def new_figure(nrows: int, height: float, sharex: bool = True):
 
 
 def check_figure_path(path: Path | str, force: bool = False) -> tuple[Path, str]:
-    """The figure file and its format (from the suffix, PNG without one), refused before any
-    work if it cannot be written: a folder, an existing file without ``force``, or a format
-    matplotlib does not write."""
+    """The figure file and its format, refused before any work if it cannot be written.
+
+    Parameters
+    ----------
+    path : pathlib.Path or str
+        The figure file; its suffix gives the format (PNG without one).
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    path : pathlib.Path
+        The file.
+    format : str
+        The format, e.g. ``"png"``.
+
+    Raises
+    ------
+    OutputError
+        If the path is a folder, an existing file without ``force``, or of a format matplotlib
+        does not write.
+    """
     from matplotlib.backend_bases import FigureCanvasBase
 
     path = check_output(path, force)
@@ -54,7 +98,29 @@ def check_figure_path(path: Path | str, force: bool = False) -> tuple[Path, str]
 
 
 def save_figure(fig, path: Path | str, dpi: int = 110, force: bool = False) -> Path:
-    """Save atomically; the format follows the file suffix. An existing file needs ``force``."""
+    """Save atomically; the format follows the file suffix. An existing file needs ``force``.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : pathlib.Path or str
+        The file (:func:`check_figure_path`).
+    dpi : int
+        Resolution, dots per inch.
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+
+    Raises
+    ------
+    OutputError
+        If the file cannot be written (:func:`check_figure_path`).
+    """
     path, fmt = check_figure_path(path, force)
     with atomic_output(path, force) as tmp:
         fig.savefig(tmp, dpi=dpi, format=fmt)
@@ -62,8 +128,31 @@ def save_figure(fig, path: Path | str, dpi: int = 110, force: bool = False) -> P
 
 
 def unwrap_from(f_hz: np.ndarray, H: np.ndarray, f_ref_hz: float, anchor_rad: float | None = None) -> np.ndarray:
-    """Phase of ``H`` (rad), unwrapped along frequency and placed on the 2 pi branch whose value at
-    the bin nearest ``f_ref_hz`` is closest to ``anchor_rad`` (default: its principal value)."""
+    """Phase of ``H``, unwrapped along frequency and placed on the 2 pi branch nearest an anchor.
+
+    Parameters
+    ----------
+    f_hz : numpy.ndarray
+        Frequencies, Hz.
+    H : numpy.ndarray
+        Complex response at ``f_hz``.
+    f_ref_hz : float
+        Reference frequency, Hz: the branch is chosen at the bin nearest it.
+    anchor_rad : float, optional
+        The phase there to be closest to, rad (default: its principal value).
+
+    Returns
+    -------
+    numpy.ndarray
+        The phase, rad.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> H = np.exp(1j * np.array([3.0, 3.5, 4.0]))  # crosses pi
+    >>> unwrap_from([1.0, 2.0, 3.0], H, 2.0, anchor_rad=3.5)
+    array([3. , 3.5, 4. ])
+    """
     f_hz = np.asarray(f_hz, dtype=float)
     phase = np.unwrap(np.angle(H))
     if phase.size == 0:
@@ -90,11 +179,31 @@ def bode_plot(
 ):
     """Magnitude, phase and coherence of FRF estimates, with fitted models as lines (Fig. 3, 4).
 
-    ``fits`` maps a label to a :class:`FitResult` (its plant response is drawn) or to a
-    function ``f_hz -> complex response``; a fit whose label starts with an estimate's name (its
-    label up to " / " or ",") is drawn in that estimate's colour, each further fit of the same
-    estimate dashed, then dotted. ``phase_reference_hz`` (default: the geometric centre of
-    ``band``) is where the phases are unwrapped from.
+    Parameters
+    ----------
+    frfs : dict of str to FRF
+        Label -> estimate, drawn as points.
+    fits : dict, optional
+        Label -> :class:`FitResult` (its plant response is drawn) or a function ``f_hz ->
+        complex response``; a fit whose label starts with an estimate's name (its label up to
+        " / " or ",") is drawn in that estimate's colour, each further fit of it dashed, then dotted.
+    unit : str
+        The magnitude's unit, for the axis label.
+    band : tuple of float
+        Frequency band drawn, Hz.
+    path : pathlib.Path or str, optional
+        Save the figure there (:func:`save_figure`).
+    title : str
+        Figure title.
+    force : bool
+        Replace an existing file.
+    phase_reference_hz : float, optional
+        Where the phases are unwrapped from, Hz (default: the geometric centre of ``band``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     f_ref = phase_reference_hz or float(np.sqrt(max(band[0], 1e-3) * band[1]))
     fig, (ax_m, ax_p, ax_c) = new_figure(3, 7.0)
@@ -149,7 +258,30 @@ def time_traces(
     title: str = "",
     force: bool = False,
 ):
-    """Time traces on one axis, optionally with a zoomed second panel over ``inset`` seconds (Fig. 2)."""
+    """Time traces on one axis, optionally with a zoomed second panel over ``inset`` seconds (Fig. 2).
+
+    Parameters
+    ----------
+    t_s : numpy.ndarray
+        Times, s.
+    traces : dict of str to numpy.ndarray
+        Label -> displacement at ``t_s``, in ``unit``.
+    unit : str
+        The displacement's unit, for the axis label.
+    inset : tuple of float, optional
+        Start and end of the zoomed panel, s.
+    path : pathlib.Path or str, optional
+        Save the figure there (:func:`save_figure`).
+    title : str
+        Figure title.
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     fig, axes = new_figure(2 if inset else 1, 5.5 if inset else 3.2, sharex=False)
     axes = np.atleast_1d(axes)
     for label, x in traces.items():
@@ -182,7 +314,32 @@ def spectrogram_plot(
     title: str = "",
     force: bool = False,
 ):
-    """Spectrogram in dB with the desired frequency profile and the measured ridge overlaid (Fig. 5(b))."""
+    """Spectrogram in dB with the desired frequency profile and the measured ridge overlaid (Fig. 5(b)).
+
+    Parameters
+    ----------
+    spec : Spectrogram
+        The power spectral density over time, ``unit``^2/Hz.
+    profile : tuple of numpy.ndarray, optional
+        ``(times_s, freqs_hz)`` of the desired profile (s, Hz).
+    f_max_hz : float
+        Highest frequency drawn, Hz.
+    ridge : numpy.ndarray, optional
+        Measured instantaneous frequency at ``spec.t_s``, Hz.
+    unit : str
+        The signal's unit, for the colour bar.
+    path : pathlib.Path or str, optional
+        Save the figure there (:func:`save_figure`).
+    title : str
+        Figure title.
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     fig, ax = new_figure(1, 3.6)
     m = spec.f_hz <= f_max_hz
     power_db = 10 * np.log10(np.maximum(spec.power[m], 1e-30))

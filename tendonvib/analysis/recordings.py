@@ -38,6 +38,7 @@ import os
 import re
 import resource
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
@@ -46,6 +47,15 @@ from tendonvib import units as _units
 from tendonvib.channels import TIME_NAMES, Channels
 from tendonvib.checks import real
 from tendonvib.errors import ConfigError, RecordingError
+
+__all__ = [
+    "MAGNITUDE_RANGE",
+    "check_complete",
+    "check_magnitude",
+    "memory_limit",
+    "read_recording",
+    "uniform_signals",
+]
 
 _HEAD_BYTES = 1 << 16
 _DELIMITERS = (",", ";", "\t", None)
@@ -209,7 +219,7 @@ def _read_csv(path: Path, encoding: str = "utf-8") -> Channels:
         raise RecordingError(f"{path}: no data rows")
     units: dict[str, str] = {}
     if header:
-        names = []
+        names: list[str] = []
         for raw in header[0]:
             name, unit = _name_and_unit(raw)
             names.append(name or f"column {len(names)}")
@@ -305,7 +315,9 @@ class _Budget:
 
 
 def _read_hdf5(path: Path) -> Channels:
-    columns, units, attrs = {}, {}, {}
+    columns: dict[str, np.ndarray] = {}
+    units: dict[str, str] = {}
+    attrs: dict[str, Any] = {}
     budget = _Budget(path)
     try:
         with h5py.File(path, "r") as f:
@@ -387,12 +399,24 @@ def check_complete(rec: Channels, allow_incomplete: bool = False) -> str | None:
     """Refuse a run file marked incomplete (its ``complete`` attribute false: a run interrupted
     or still under way) unless ``allow_incomplete``.
 
+    Parameters
+    ----------
+    rec : Channels
+        The recording (:func:`read_recording`).
+    allow_incomplete : bool
+        Accept an incomplete run.
+
     Returns
     -------
     str or None
         For an incomplete run that is allowed, a note saying how much of the run it holds (its
         samples against the configured duration); None for a complete run or a recording that
         is no run file.
+
+    Raises
+    ------
+    RecordingError
+        If the run is incomplete and ``allow_incomplete`` is false.
     """
     if "complete" not in rec.attrs or bool(rec.attrs["complete"]):
         return None
@@ -412,7 +436,7 @@ def _extent(rec: Channels) -> str:
     rows = min((x.size for x in rec.data.values()), default=0)
     config = rec.config if isinstance(rec.config, dict) else {}
     duration = config.get("duration_s", 1.0)  # the default of a system without one
-    rate = rec.attrs.get("daq_rate_hz")
+    rate: Any = rec.attrs.get("daq_rate_hz")  # checked below
     try:
         duration, rate = float(duration), float(rate)
         expected = int(duration * rate + 1e-9)
@@ -479,7 +503,16 @@ def _time_factor(rec: Channels, name: str) -> float:
 
 def check_magnitude(name: str, data: np.ndarray, where: str = "") -> None:
     """Refuse the signal ``name`` if its largest magnitude is outside :data:`MAGNITUDE_RANGE`
-    (an all-zero signal passes), with the magnitude found; ``where`` (a file) starts the message.
+    (an all-zero signal passes), with the magnitude found.
+
+    Parameters
+    ----------
+    name : str
+        The column's name, for the message.
+    data : numpy.ndarray
+        Its samples, in its unit.
+    where : str
+        Where it comes from (a file), to start the message; empty: nothing.
 
     Raises
     ------

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import TypedDict
 
 from tendonvib.checks import boolean, integer, pair, real, reject_unknown, text
 from tendonvib.errors import ConfigError
@@ -32,14 +33,31 @@ __all__ = [
     "check_bands",
 ]
 
+
+class _WelchOptions(TypedDict):
+    """The keywords of :func:`tendonvib.analysis.frf.h1` that :data:`H1` sets."""
+
+    nperseg: int
+    overlap: float
+    window: str
+
+
+class _FitOptions(TypedDict):
+    """The fit band, weighted band (Hz) and weight that :data:`FIT` sets."""
+
+    band_hz: tuple[float, float]
+    weight_band_hz: tuple[float, float]
+    weight: float
+
+
 #: Section II-E: the H1 estimate, Eq. (2): Hann window of 2**15 samples, 75 % overlap.
-H1 = {"nperseg": 2**15, "overlap": 0.75, "window": "hann"}
+H1: _WelchOptions = {"nperseg": 2**15, "overlap": 0.75, "window": "hann"}
 #: The paper's line spacing: 2**15 samples at 20 kHz (section II-E), Hz.
 PAPER_RESOLUTION_HZ = 20000.0 / H1["nperseg"]
 #: The Welch windows :func:`tendonvib.analysis.frf.h1` offers.
 WINDOWS = ("hann", "boxcar")
 #: Section II-E: the least-squares fit of Eq. (3), weighted 6 : 1 in 10-100 Hz over the 1-100 Hz band.
-FIT = {"band_hz": (1.0, 100.0), "weight_band_hz": (10.0, 100.0), "weight": 6.0}
+FIT: _FitOptions = {"band_hz": (1.0, 100.0), "weight_band_hz": (10.0, 100.0), "weight": 6.0}
 #: The values of ``intersample``: decided from the data, held by a DAC, band-limited.
 INTERSAMPLE_OPTIONS = ("auto", "zoh", "bl")
 #: The values of ``periodic``: detected from the input, period-synchronous, Welch.
@@ -105,7 +123,7 @@ def _option(default, flag: str, help: str, **cli):
 class IdentifySettings:
     """The options of the FRF estimate and of the fit of Eq. (3), with their defaults.
 
-    Attributes
+    Parameters
     ----------
     nperseg : int or None
         Welch segment length (samples, at least 16); ``None`` (default): derived from the
@@ -257,7 +275,28 @@ class IdentifySettings:
         return tuple(f.name for f in dataclasses.fields(cls))
 
     def but(self, **changes) -> IdentifySettings:
-        """These settings with some fields changed (checked again)."""
+        """These settings with some fields changed (checked again).
+
+        Parameters
+        ----------
+        **changes
+            Fields and their new values.
+
+        Returns
+        -------
+        IdentifySettings
+            The new settings.
+
+        Raises
+        ------
+        ConfigError
+            For a value of the wrong type or out of range, naming the field.
+
+        Examples
+        --------
+        >>> IdentifySettings().but(weight=3.0).weight
+        3.0
+        """
         return dataclasses.replace(self, **changes)
 
     @classmethod

@@ -32,6 +32,8 @@ import numpy as np
 
 from tendonvib.errors import ConfigError, IdentificationError, RecordingError
 
+__all__ = ["check"]
+
 #: Ratio of the largest to the smallest RMS input of the thirds above which the level varies.
 LEVEL_RATIO = 1.25
 #: Largest Kolmogorov-Smirnov distance of the parts' input spectra in the band for a comparison.
@@ -71,8 +73,35 @@ def spectrum_distance(u: np.ndarray, parts: list[slice], fs: float, band_hz) -> 
 
 
 def check(job, fit, run_job, allow_nonstationary: bool) -> tuple[list[str], dict]:
-    """The notes of the check (module docstring) and its record for the report; refuses a
-    plant that changed unless ``allow_nonstationary``, and widens ``fit.stderr`` by the spread."""
+    """The notes of the check (module docstring) and its record for the report.
+
+    Refuses a plant that changed unless ``allow_nonstationary``, and widens ``fit.stderr`` by the
+    spread of the parts.
+
+    Parameters
+    ----------
+    job : tendonvib.analysis.identify.Job
+        The whole record's job, with what its fit decided (``Job.fixed``).
+    fit : FitResult
+        The whole record's fit; its ``stderr`` is widened in place when the parts differ.
+    run_job : callable
+        ``run_job(job, notes) -> (frf, fit, intersample)``, run on each part.
+    allow_nonstationary : bool
+        Accept halves that differ (their spread then enters the standard errors).
+
+    Returns
+    -------
+    notes : list of str
+        What the check found.
+    record : dict
+        ``mode`` (``"levels"`` or ``"halves"``), ``checked`` and, when checked, each part's
+        times (s), input RMS and parameters with their standard errors.
+
+    Raises
+    ------
+    IdentificationError
+        If the halves differ and ``allow_nonstationary`` is false.
+    """
     mode, parts, levels = split(job.u)
     record = {"mode": mode, "checked": False, "parts": []}
     what = "the excitation levels" if mode == "levels" else "the two halves"

@@ -44,12 +44,27 @@ from tendonvib.errors import ConfigError, FMUError, OutputError
 from tendonvib.files import atomic_output
 from tendonvib.signals.integration import double_integrator_sos
 
+__all__ = [
+    "FEEDFORWARD",
+    "INTEGRATOR",
+    "LOCKIN",
+    "ChainBlock",
+    "ChainController",
+    "c_double_integrator_block",
+    "c_feedforward_block",
+    "c_lockin_amplitude_block",
+    "chain_fmu",
+    "lockin_values",
+    "source_folder",
+]
+
 #: The C sources, beside this module.
 SOURCES = ("digital_chain.h", "digital_chain.c", "lockin_amplitude.h", "lockin_amplitude.c", "fmi2_chain.c")
 #: The C files compiled into every chain FMU.
 COMPILED = ("digital_chain.c", "lockin_amplitude.c", "fmi2_chain.c")
 #: gcc flags: contraction off, so that ``a * b + c`` is not fused where numpy and scipy do not fuse it.
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-ffp-contract=off", "-Wall", "-Werror")
+#: The kinds of chain FMU (:func:`chain_fmu`): the double integrator, the feedforward, the lock-in controller.
 INTEGRATOR, FEEDFORWARD, LOCKIN = 1, 2, 3
 #: (model name, kind, variables: (name, value reference, causality, unit, description)).
 MODELS = {
@@ -79,7 +94,13 @@ UNITS = {"V": 'kg="1" m="2" s="-3" A="-1"', "m/s2": 'm="1" s="-2"', "m": 'm="1"'
 
 
 def source_folder() -> Path:
-    """The folder of the C sources (``tendonvib/control/realtime``)."""
+    """The folder of the C sources (``tendonvib/control/realtime``).
+
+    Returns
+    -------
+    pathlib.Path
+        The folder.
+    """
     return Path(str(resources.files("tendonvib.control") / "realtime"))
 
 
@@ -200,9 +221,34 @@ def _fmi_headers() -> Path:
 
 
 def chain_fmu(kind: int, fs_hz: float, values: dict) -> Path:
-    """The chain FMU of ``kind`` (:data:`INTEGRATOR` or :data:`FEEDFORWARD`) for the DAQ rate
-    ``fs_hz`` and the coefficients ``values``, built with gcc or taken from the cache
-    (``$TENDONVIB_CACHE/chain/<sha256>/<Model>.fmu``)."""
+    """The chain FMU of ``kind``, built with gcc or taken from the cache.
+
+    The cache entry is ``$TENDONVIB_CACHE/chain/<sha256>/<Model>.fmu``, the hash of the kind, the
+    period, the values, the C sources, the flags and this module.
+
+    Parameters
+    ----------
+    kind : int
+        :data:`INTEGRATOR`, :data:`FEEDFORWARD` or :data:`LOCKIN`.
+    fs_hz : float
+        DAQ rate, Hz: the FMU's step is ``1 / fs_hz``.
+    values : dict
+        The block's coefficients, SI units: ``sos`` and ``sensitivity`` (V per m/s^2) for the
+        integrator; ``times``, ``freqs``, ``K``, ``zeta``, ``wn``, ``amplitude`` and ``compensate``
+        for the feedforward; :func:`lockin_values` for the lock-in.
+
+    Returns
+    -------
+    pathlib.Path
+        The FMU file.
+
+    Raises
+    ------
+    FMUError
+        If gcc fails.
+    OutputError
+        If the cache cannot be written.
+    """
     from tendonvib.fmus import cache_dir
 
     period = 1.0 / float(fs_hz)
@@ -215,8 +261,8 @@ def chain_fmu(kind: int, fs_hz: float, values: dict) -> Path:
     if target.is_file():
         return target
     config = chain_config(kind, period, guid, values)
-    with tempfile.TemporaryDirectory(prefix="tendonvib-chain-") as work:
-        work = Path(work)
+    with tempfile.TemporaryDirectory(prefix="tendonvib-chain-") as tmp:
+        work = Path(tmp)
         (work / "chain_config.h").write_text(config)
         library = work / f"{name}.so"
         command = ["gcc", *CFLAGS, f"-I{_fmi_headers()}", f"-I{source_folder()}", f"-I{work}"]
@@ -259,8 +305,18 @@ def _publish(target: Path, files: dict[str, bytes]) -> None:
 class ChainBlock(Block):
     """A chain FMU run as a block of the co-simulation, one ``fmi2DoStep`` per DAQ sample.
 
-    ``ports`` maps the block's ports to the FMU's variables (``{"in": "v_in", ...}``); the FMU
-    is called through its fmi2 functions with preallocated arguments (fmpy loads it).
+    The FMU is called through its fmi2 functions with preallocated arguments (fmpy loads it).
+
+    Parameters
+    ----------
+    fmu : pathlib.Path
+        The chain FMU (:func:`chain_fmu`).
+    fs_hz : float
+        DAQ rate, Hz: one step of ``1 / fs_hz`` per sample.
+    inputs, outputs : dict
+        The block's input and output ports -> their units.
+    ports : dict
+        The block's ports -> the FMU's variables (``{"in": "v_in", ...}``).
     """
 
     def __init__(self, fmu: Path, fs_hz: float, inputs: dict, outputs: dict, ports: dict):
@@ -289,6 +345,25 @@ class ChainBlock(Block):
         self.dll, self.component = self.slave.dll, self.slave.component
 
     def process(self, t, inputs):
+        """Step the FMU once per DAQ instant of ``t``.
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            The chunk's DAQ instants, s, shape ``(n,)``.
+        inputs : dict of str to numpy.ndarray
+            Input port -> its samples at ``t``, in the port's unit.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            Output port -> the FMU's values after each step, in the port's unit.
+
+        Raises
+        ------
+        FMUError
+            If ``fmi2SetReal`` or ``fmi2DoStep`` fails.
+        """
         n = len(t)
         out = {port: np.empty(n) for port in self.outputs}
         do_step, set_real, get_real = self.dll.fmi2DoStep, self.dll.fmi2SetReal, self.dll.fmi2GetReal
@@ -307,6 +382,13 @@ class ChainBlock(Block):
         return out
 
     def state(self):
+        """The FMU's serialised state.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``fmu_state``: the bytes of ``fmi2SerializeFMUstate``, uint8.
+        """
         state = self.slave.getFMUstate()
         try:
             return {"fmu_state": np.frombuffer(bytes(self.slave.serializeFMUstate(state)), dtype=np.uint8).copy()}
@@ -314,6 +396,13 @@ class ChainBlock(Block):
             self.slave.freeFMUstate(state)
 
     def set_state(self, state):
+        """Continue from :meth:`state`.
+
+        Parameters
+        ----------
+        state : dict of str to numpy.ndarray
+            What :meth:`state` returned.
+        """
         restored = self.slave.deSerializeFMUstate(bytes(np.asarray(state["fmu_state"], dtype=np.uint8)))
         self.slave.setFMUstate(restored)
         self.slave.freeFMUstate(restored)
@@ -327,8 +416,33 @@ def _free_slave(slave) -> None:
 def c_double_integrator_block(
     fs_hz: float, *, sensitivity_V_per_mps2: float, order: int = 2, fc_hz: float = 1.0
 ) -> ChainBlock:
-    """The ``c_double_integrator`` block: ``double_integrator``'s options, its C FMU in its place
-    (input ``in`` in V; outputs ``acc`` in m/s^2 and ``out`` in m)."""
+    """The ``c_double_integrator`` block: ``double_integrator``'s options, its C FMU in its place.
+
+    Input ``in`` in V; outputs ``acc`` in m/s^2 and ``out`` in m.
+
+    Parameters
+    ----------
+    fs_hz : float
+        DAQ rate, Hz.
+    sensitivity_V_per_mps2 : float
+        ADC volts per m/s^2 the acceleration is divided by.
+    order : int
+        Butterworth order of each high-pass stage (paper: 2).
+    fc_hz : float
+        Their cut-off, Hz (paper: 1).
+
+    Returns
+    -------
+    ChainBlock
+        The block.
+
+    Raises
+    ------
+    ConfigError
+        If an option is invalid or the cascade needs more than the C chain's 32 sections.
+    FMUError
+        If the FMU cannot be compiled.
+    """
     sensitivity = real(
         "c_double_integrator sensitivity_V_per_mps2", sensitivity_V_per_mps2, positive=True, unit="V/(m/s^2)"
     )
@@ -343,8 +457,35 @@ def c_double_integrator_block(
 def c_feedforward_block(
     fs_hz: float, *, model=None, profile=None, amplitude_m: float = 1e-3, compensate_phase: bool = False
 ) -> ChainBlock:
-    """The ``c_feedforward`` block: ``feedforward``'s options, its C FMU in its place (output
-    ``out``, the command in V)."""
+    """The ``c_feedforward`` block: ``feedforward``'s options, its C FMU in its place.
+
+    Output ``out``, the command in V.
+
+    Parameters
+    ----------
+    fs_hz : float
+        DAQ rate, Hz.
+    model : dict
+        The plant model table, Eq. (3) in m/V (:func:`~tendonvib.control.feedforward.model_option`).
+    profile : dict
+        Reference frequency profile, ``times_s`` and ``freqs_hz`` (at most 64 points).
+    amplitude_m : float
+        Displacement amplitude X, m.
+    compensate_phase : bool
+        Also remove the model's phase.
+
+    Returns
+    -------
+    ChainBlock
+        The block.
+
+    Raises
+    ------
+    ConfigError
+        If an option is invalid or the profile has more than 64 points.
+    FMUError
+        If the FMU cannot be compiled.
+    """
     from tendonvib.control.feedforward import Feedforward, model_option
 
     ff = Feedforward(model_option(model), profile_option(profile), amplitude_m, compensate_phase)
@@ -363,9 +504,20 @@ def c_feedforward_block(
 
 
 def lockin_values(block) -> dict:
-    """The coefficients of a :class:`~tendonvib.control.lockin_amplitude.LockInAmplitudeBlock`
-    that its C step function needs (``tv_lockin_config``, SI units): the very arrays the
-    Python block computes with, so that the C controller gives its numbers."""
+    """The coefficients of a lock-in controller block that its C step function needs.
+
+    The very arrays the Python block computes with, so that the C controller gives its numbers.
+
+    Parameters
+    ----------
+    block : LockInAmplitudeBlock
+        The Python block (:class:`~tendonvib.control.lockin_amplitude.LockInAmplitudeBlock`).
+
+    Returns
+    -------
+    dict
+        ``tv_lockin_config``'s values, SI units (rates in Hz, times in s, the command in V).
+    """
     chain = block.sensing.model
     response_sos = [[1.0, 0.0, 0.0, 1.0, 0.0, 0.0]] if chain.sos is None else np.asarray(chain.sos).tolist()
     return {
@@ -420,7 +572,21 @@ class ChainController(ChainBlock, Controller):
     commands of the next ``latency`` DAQ instants from the FMU stepped ahead on a copy of its
     state (the command of an instant depends only on the samples before the last update, so the
     copy's inputs do not matter), :meth:`process` steps the FMU on the measurements and checks
-    that it sends those same commands."""
+    that it sends those same commands.
+
+    Parameters
+    ----------
+    fmu : pathlib.Path
+        The lock-in controller's chain FMU (:func:`chain_fmu` of :data:`LOCKIN`).
+    fs_hz : float
+        DAQ rate, Hz.
+    latency : int
+        DAQ periods per call (the block's ``update_periods``).
+    inputs, outputs : dict
+        The block's input and output ports -> their units (``out`` the command).
+    ports : dict
+        The block's ports -> the FMU's variables.
+    """
 
     def __init__(self, fmu: Path, fs_hz: float, latency: int, inputs: dict, outputs: dict, ports: dict):
         super().__init__(fmu, fs_hz, inputs, outputs, ports)
@@ -433,6 +599,23 @@ class ChainController(ChainBlock, Controller):
         self.ahead = np.zeros(0)
 
     def command(self, t):
+        """The commands of the DAQ instants ``t``, from the FMU stepped ahead on a copy of its state.
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            The periods' DAQ instants, s, shape ``(n,)``, ``n`` the latency.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``out``: the commands, V.
+
+        Raises
+        ------
+        FMUError
+            If a step fails.
+        """
         state = self.slave.getFMUstate()
         try:
             self.ahead = self._steps(np.asarray(t, dtype=float), None)[0]
@@ -442,6 +625,25 @@ class ChainController(ChainBlock, Controller):
         return {"out": self.ahead.copy()}
 
     def process(self, t, inputs):
+        """Step the FMU on the measurements of the periods at ``t``.
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            The periods' DAQ instants, s, shape ``(n,)``.
+        inputs : dict of str to numpy.ndarray
+            ``accel``: the ADC's acceleration channel, V.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            The outputs but ``out``, in their units.
+
+        Raises
+        ------
+        FMUError
+            If a step fails, or the FMU sends other commands than :meth:`command` announced.
+        """
         t = np.asarray(t, dtype=float)
         sent, out = self._steps(t, np.asarray(inputs["accel"], dtype=float))
         if not np.array_equal(sent, self.ahead[: len(t)]):
@@ -471,9 +673,30 @@ class ChainController(ChainBlock, Controller):
 
 
 def c_lockin_amplitude_block(fs_hz: float, **options) -> ChainController:
-    """The ``c_lockin_amplitude`` block: ``lockin_amplitude``'s options, its C FMU in its place
-    (input ``accel`` in V; outputs ``out`` in V, ``acc`` in m/s^2, ``displacement`` and
-    ``amplitude`` in m, ``gain`` in 1, ``phase`` in rad)."""
+    """The ``c_lockin_amplitude`` block: ``lockin_amplitude``'s options, its C FMU in its place.
+
+    Input ``accel`` in V; outputs ``out`` in V, ``acc`` in m/s^2, ``displacement`` and
+    ``amplitude`` in m, ``gain`` in 1, ``phase`` in rad.
+
+    Parameters
+    ----------
+    fs_hz : float
+        DAQ rate, Hz.
+    **options
+        The options of :class:`~tendonvib.control.lockin_amplitude.LockInAmplitudeBlock`.
+
+    Returns
+    -------
+    ChainController
+        The block, of latency ``update_periods``.
+
+    Raises
+    ------
+    ConfigError
+        If an option is invalid or exceeds the C controller's compiled-in sizes.
+    FMUError
+        If the FMU cannot be compiled.
+    """
     try:
         block = LockInAmplitudeBlock(fs_hz, **options)
     except ConfigError as exc:
@@ -485,4 +708,4 @@ def c_lockin_amplitude_block(fs_hz: float, **options) -> ChainController:
     return ChainController(chain_fmu(LOCKIN, fs_hz, values), fs_hz, block.latency, {"accel": "V"}, outputs, ports)
 
 
-c_lockin_amplitude_block.options = LockInAmplitudeBlock.options  # lockin_amplitude's options
+c_lockin_amplitude_block.__dict__["options"] = LockInAmplitudeBlock.options  # lockin_amplitude's options

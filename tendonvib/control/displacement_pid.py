@@ -44,6 +44,8 @@ import numpy as np
 from tendonvib.checks import integer, real
 from tendonvib.control.sensing import SensingController
 
+__all__ = ["DisplacementPIDBlock"]
+
 
 class DisplacementPIDBlock(SensingController):
     """The ``displacement_pid`` controller block.
@@ -67,6 +69,11 @@ class DisplacementPIDBlock(SensingController):
     **shared
         ``model``, ``profile``, ``sensitivity_V_per_mps2``, ``sensing``, ``amplitude_m`` and
         ``u_max_V`` (the limit of the total command, V): see :class:`SensingController`.
+
+    Raises
+    ------
+    ConfigError
+        If an option is missing or out of range.
     """
 
     block_type = "displacement_pid"
@@ -96,7 +103,7 @@ class DisplacementPIDBlock(SensingController):
         self.pid = np.array([0.0, 0.0, 0.0, 0.0, 0.0])
         self.count = 0
         self.sent = np.zeros(0)
-        self._ref = None  # (t, f, exp(j phi)) of the chunk being run
+        self._ref: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (t, f, exp(j phi)) of the chunk being run
 
     def _reference(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(f, exp(j phi)) at the DAQ instants ``t``, computed once per chunk for command and process."""
@@ -105,11 +112,34 @@ class DisplacementPIDBlock(SensingController):
         return self._ref[1], self._ref[2]
 
     def feedforward(self, t: np.ndarray) -> np.ndarray:
-        """u_ff(t), V: the model's inverse with its phase."""
+        """``u_ff(t) = Im(X / G0(j w) exp(j phi))``: the model's inverse with its phase.
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            DAQ instants, s.
+
+        Returns
+        -------
+        numpy.ndarray
+            The feedforward command, V.
+        """
         f, rotation = self._reference(np.asarray(t, dtype=float))
         return np.imag(self.amplitude / self.model.response(f) * rotation)
 
     def command(self, t):
+        """The feedforward plus the feedback of the last update, limited to ``u_max_V``.
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            The periods' DAQ instants, s, shape ``(n,)``, ``n`` the latency.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``out``: the commands, V, shape ``(n,)``.
+        """
         u = self.feedforward(t) + self.pid[3]
         self.sent = np.clip(u, -self.u_max, self.u_max)
         saturated = np.flatnonzero(self.sent != u)
@@ -117,6 +147,20 @@ class DisplacementPIDBlock(SensingController):
         return {"out": self.sent.copy()}
 
     def process(self, t, inputs):
+        """Sense the displacement of the periods at ``t`` and update the PID every ``update_periods``.
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            The periods' DAQ instants, s, shape ``(n,)``.
+        inputs : dict of str to numpy.ndarray
+            ``accel``: the ADC's acceleration channel, V, shape ``(n,)``.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``acc`` (m/s^2), ``displacement`` (the sensed ``y``, m) and ``error`` (``r - y``, m).
+        """
         t = np.asarray(t, dtype=float)
         acc = inputs["accel"] / self.sensing.sensitivity
         y = self.sensing.displacement(inputs["accel"])
@@ -141,9 +185,24 @@ class DisplacementPIDBlock(SensingController):
         self.pid[:4] = [e, d, i_term, p + d + i_term]
 
     def state(self):
+        """The PID's and the sensing's state.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``pid`` (last error in m, derivative, integral and feedback terms in V, saturation
+            sign), ``count`` (samples since the last update) and the integrator's ``zi``.
+        """
         return {"pid": self.pid.copy(), "count": np.array(self.count, dtype=float), **self.sensing.state()}
 
     def set_state(self, state):
+        """Continue from :meth:`state`.
+
+        Parameters
+        ----------
+        state : dict of str to numpy.ndarray
+            What :meth:`state` returned.
+        """
         self.pid = np.array(state["pid"], dtype=float)
         self.count = int(state["count"])
         self.sensing.set_state(state)

@@ -23,6 +23,8 @@ from tendonvib.errors import ConfigError
 from tendonvib.signals.second_order import SecondOrder
 from tendonvib.signals.sources import FrequencyProfile
 
+__all__ = ["Feedforward", "feedforward_block", "model_option"]
+
 
 @dataclass
 class Feedforward:
@@ -38,6 +40,12 @@ class Feedforward:
         Displacement amplitude, m (paper: 1e-3, i.e. 2 mm peak to peak).
     compensate_phase : bool
         Also remove the model's phase.
+
+    Raises
+    ------
+    ConfigError
+        If the model has no ``response`` method, the amplitude is not positive or
+        ``compensate_phase`` is not a boolean.
     """
 
     model: SecondOrder
@@ -59,7 +67,29 @@ class Feedforward:
 
 
 def model_option(model) -> SecondOrder:
-    """The ``model`` table of a controller block: Eq. (3) as ``K_m_per_V``, ``zeta``, ``wn_rad_s``."""
+    """The ``model`` table of a controller block: Eq. (3) as ``K_m_per_V``, ``zeta``, ``wn_rad_s``.
+
+    Parameters
+    ----------
+    model : dict
+        ``K_m_per_V`` (static gain, m/V), ``zeta`` (damping ratio, -) and ``wn_rad_s`` (natural
+        frequency, rad/s), and nothing else.
+
+    Returns
+    -------
+    SecondOrder
+        The plant model, command (V) -> displacement (m).
+
+    Raises
+    ------
+    ConfigError
+        If ``model`` is not a table, lacks a key, holds another key, or a value is invalid.
+
+    Examples
+    --------
+    >>> model_option({"K_m_per_V": -2e-3, "zeta": 0.1, "wn_rad_s": 200.0})
+    SecondOrder(K=-0.002, zeta=0.1, wn_rad_s=200.0)
+    """
     if not isinstance(model, dict):
         raise ConfigError("the controller needs a 'model' table with K_m_per_V, zeta and wn_rad_s (Eq. 3, m/V)")
     keys = ("K_m_per_V", "zeta", "wn_rad_s")
@@ -73,5 +103,29 @@ def model_option(model) -> SecondOrder:
 def feedforward_block(
     fs_hz: float, *, model=None, profile=None, amplitude_m: float = 1e-3, compensate_phase: bool = False
 ) -> SourceBlock:
-    """The ``feedforward`` block: a :class:`Feedforward` source driving the DAC."""
+    """The ``feedforward`` block: a :class:`Feedforward` source driving the DAC.
+
+    Parameters
+    ----------
+    fs_hz : float
+        DAQ rate, Hz (unused: the source is evaluated at the DAQ instants).
+    model : dict
+        The plant model table, Eq. (3) in m/V (:func:`model_option`); required.
+    profile : dict
+        Reference frequency profile, ``times_s`` and ``freqs_hz`` (Fig. 5: 20 -> 100 Hz); required.
+    amplitude_m : float
+        Displacement amplitude X, m (paper: 1e-3).
+    compensate_phase : bool
+        Also remove the model's phase.
+
+    Returns
+    -------
+    SourceBlock
+        The block, with one output ``out`` in V.
+
+    Raises
+    ------
+    ConfigError
+        If an option is missing or invalid.
+    """
     return SourceBlock(Feedforward(model_option(model), profile_option(profile), amplitude_m, compensate_phase))

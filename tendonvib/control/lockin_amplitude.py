@@ -78,9 +78,24 @@ from tendonvib.checks import integer, real
 from tendonvib.control.sensing import SensingController
 from tendonvib.signals.demodulation import LockIn
 
+__all__ = ["LockInAmplitudeBlock"]
+
 
 def alpha_beta_gains(update_s: float, time_constant_s: float) -> tuple[float, float]:
-    """Critically damped (fading-memory) alpha-beta gains for an update period and a memory time constant, s."""
+    """Critically damped (fading-memory) alpha-beta gains for an update period and a memory time constant.
+
+    Parameters
+    ----------
+    update_s : float
+        Update period ``N T``, s.
+    time_constant_s : float
+        Memory time constant ``tau``, s.
+
+    Returns
+    -------
+    alpha, beta : float
+        ``1 - theta^2`` and ``(1 - theta)^2``, ``theta = exp(-N T / tau)``.
+    """
     theta = float(np.exp(-update_s / time_constant_s))
     return 1.0 - theta**2, (1.0 - theta) ** 2
 
@@ -111,6 +126,11 @@ class LockInAmplitudeBlock(SensingController):
     **shared
         ``model``, ``profile``, ``sensitivity_V_per_mps2``, ``sensing``, ``amplitude_m`` and
         ``u_max_V`` (the largest command amplitude, V): see :class:`SensingController`.
+
+    Raises
+    ------
+    ConfigError
+        If an option is missing or out of range.
     """
 
     block_type = "lockin_amplitude"
@@ -139,7 +159,18 @@ class LockInAmplitudeBlock(SensingController):
         self.count = 0  # samples since the last update of the law
 
     def inverse(self, t: np.ndarray) -> np.ndarray:
-        """P(t) = 1 / G0 + D(t), V/m, complex: the command's complex gain the law gives at times ``t``."""
+        """``P(t) = 1 / G0 + D(t)``: the command's complex gain the law gives at times ``t``.
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Times, s.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``P``, V/m, complex (the model's inverse alone before the first update).
+        """
         t = np.asarray(t, dtype=float)
         model = 1.0 / self.model.response(self.profile.frequency(t))
         if np.isnan(self.law[4]):
@@ -148,6 +179,18 @@ class LockInAmplitudeBlock(SensingController):
         return model + a + b * (t - self.law[4])
 
     def command(self, t):
+        """The commands ``Im(X P(t) exp(j phi(t)))``, amplitude limited to ``u_max_V`` (step 5).
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            The periods' DAQ instants, s, shape ``(n,)``, ``n`` the latency.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``out``: the commands, V, shape ``(n,)``.
+        """
         t = np.asarray(t, dtype=float)
         demand = self.amplitude * self.inverse(t)
         size = np.abs(demand)
@@ -156,6 +199,21 @@ class LockInAmplitudeBlock(SensingController):
         return {"out": self.sent.copy()}
 
     def process(self, t, inputs):
+        """Sense and demodulate the periods at ``t``; update the law at every ``update_periods``-th sample.
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            The periods' DAQ instants, s, shape ``(n,)``.
+        inputs : dict of str to numpy.ndarray
+            ``accel``: the ADC's acceleration channel, V, shape ``(n,)``.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``acc`` (m/s^2), ``displacement`` (m), ``amplitude`` (m), ``gain`` (-) and ``phase``
+            (rad), as the class describes.
+        """
         t = np.asarray(t, dtype=float)
         f = self.profile.frequency(t)
         G0 = self.model.response(f)
@@ -199,11 +257,26 @@ class LockInAmplitudeBlock(SensingController):
     # -- checkpoints --
 
     def state(self):
+        """The law's, the sensing's and the lock-in's state.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``law``, ``sent`` (the commands being run, V), ``count``, the integrator's ``zi`` and
+            the lock-in's history under ``lockin.``.
+        """
         lockin = {f"lockin.{k}": v for k, v in self.lockin.state().items()}
         count = np.array(self.count, dtype=float)
         return {"law": self.law.copy(), "sent": self.sent.copy(), "count": count, **self.sensing.state(), **lockin}
 
     def set_state(self, state):
+        """Continue from :meth:`state`.
+
+        Parameters
+        ----------
+        state : dict of str to numpy.ndarray
+            What :meth:`state` returned.
+        """
         self.law = np.array(state["law"], dtype=float)
         self.sent = np.array(state["sent"], dtype=float)
         self.count = int(state["count"])

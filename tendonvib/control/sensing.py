@@ -25,6 +25,7 @@ matters; the cascade's high-passes add 12 degrees of lead at 20 Hz.
 from __future__ import annotations
 
 import inspect
+from typing import ClassVar
 
 import numpy as np
 
@@ -39,8 +40,19 @@ __all__ = ["DigitalSensing", "SensingController", "adc_sensitivity", "sensing_op
 
 
 def adc_sensitivity(conditioning: dict | None = None) -> float:
-    """``Vibrator.AccelerometerConditioning``'s declared sensitivity to the ADC with these parameter
-    overrides (0.0408 V per m/s^2 for the paper's board, 0.0204 with a unity gain stage)."""
+    """``Vibrator.AccelerometerConditioning``'s declared sensitivity to the ADC.
+
+    Parameters
+    ----------
+    conditioning : dict, optional
+        Parameter overrides of the board (None: its start values).
+
+    Returns
+    -------
+    float
+        The sensitivity, V per m/s^2 (0.0408 for the paper's board, 0.0204 with a unity gain
+        stage).
+    """
     return Rig.nominal(conditioning=conditioning).adc_sensitivity
 
 
@@ -90,7 +102,7 @@ class DigitalSensing:
         self.rig = Rig.nominal(self.fs_hz, conditioning=conditioning, order=order, fc_hz=fc_hz, setting="sensing")
         self.model = self.rig.path("digital") if calibration is None else self._calibrated(calibration)
         self.integrator = DigitalDoubleIntegrator(
-            self.fs_hz, self.rig.values["digital.order"], self.rig.values["digital.fc_hz"]
+            self.fs_hz, int(self.rig.values["digital.order"]), self.rig.values["digital.fc_hz"]
         )
 
     def _calibrated(self, calibration: dict) -> MeasurementChain:
@@ -111,24 +123,79 @@ class DigitalSensing:
                                 {"calibration": calibration}, {"calibration": where})  # fmt: skip
 
     def displacement(self, v_adc: np.ndarray) -> np.ndarray:
-        """Sensed displacement (m) from a block of ADC samples (V); keeps the integrator's state."""
+        """Sensed displacement from a block of ADC samples; keeps the integrator's state.
+
+        Parameters
+        ----------
+        v_adc : numpy.ndarray
+            ADC samples of the acceleration channel, V.
+
+        Returns
+        -------
+        numpy.ndarray
+            The displacement, m: ``v_adc / sensitivity`` through the section II-D cascade.
+        """
         return self.integrator.process(np.asarray(v_adc, dtype=float) / self.sensitivity)
 
     def response(self, f_hz) -> np.ndarray:
-        """S(f): sensed over true relative displacement at ``f_hz`` for a calibrated sensitivity,
-        complex (about 1 in 20-100 Hz)."""
+        """S(f): sensed over true relative displacement, for a calibrated sensitivity.
+
+        Parameters
+        ----------
+        f_hz : float or array_like
+            Frequencies, Hz.
+
+        Returns
+        -------
+        numpy.ndarray
+            S, complex, - (about 1 in 20-100 Hz).
+        """
         return self.model.response(f_hz)
 
     def state(self) -> dict[str, np.ndarray]:
+        """The integrator's state.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``zi``: the cascade's second-order-section state.
+        """
         return {"zi": self.integrator.zi.copy()}
 
     def set_state(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from :meth:`state`.
+
+        Parameters
+        ----------
+        state : dict of str to numpy.ndarray
+            What :meth:`state` returned.
+        """
         self.integrator.zi = np.array(state["zi"], dtype=float)
 
 
 def sensing_option(fs_hz: float, sensitivity_V_per_mps2, sensing) -> DigitalSensing:
-    """A controller's ``sensitivity_V_per_mps2`` option (required) and ``sensing`` table
-    (optional: ``order``, ``fc_hz``, ``conditioning``; see :class:`DigitalSensing`)."""
+    """A controller's ``sensitivity_V_per_mps2`` option and ``sensing`` table, as its sensing.
+
+    Parameters
+    ----------
+    fs_hz : float
+        DAQ rate, Hz.
+    sensitivity_V_per_mps2 : float
+        ADC volts per m/s^2 the integration divides by (required).
+    sensing : dict, optional
+        ``order``, ``fc_hz``, ``conditioning`` and ``calibration`` (see :class:`DigitalSensing`).
+
+    Returns
+    -------
+    DigitalSensing
+        The sensed displacement and its response.
+
+    Raises
+    ------
+    ConfigError
+        If the sensitivity is missing or not positive, or the table is not one, holds another
+        key or an invalid value.
+    """
     if sensitivity_V_per_mps2 is None:
         raise ConfigError(
             "the controller needs sensitivity_V_per_mps2, the ADC volts per m/s^2 it integrates with "
@@ -150,8 +217,12 @@ class SensingController(Controller):
     drive a displacement amplitude along a frequency profile (section III-B-3, Fig. 5).
 
     Its keyword options, shared by every such block (a subclass takes them as ``**shared`` and
-    lists its own before them):
+    lists its own before them), follow ``fs_hz``.
 
+    Parameters
+    ----------
+    fs_hz : float
+        DAQ rate, Hz.
     model : dict
         The feedforward's plant model, Eq. (3): ``K_m_per_V``, ``zeta``, ``wn_rad_s`` (required;
         the ready systems give Eq. 4 at Table II's amplifier setting).
@@ -166,9 +237,15 @@ class SensingController(Controller):
         Displacement amplitude X, m (paper: 1e-3).
     u_max_V : float
         Largest command, V (within the DAC's +-10 V).
+
+    Raises
+    ------
+    ConfigError
+        If an option is missing or invalid.
     """
 
     block_type = "controller"  # the block's type name, used in error messages
+    options: ClassVar[list[str]]  # a subclass's keyword options (set for each subclass below)
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

@@ -30,6 +30,8 @@ from tendonvib.cosim.coupling import LINK
 from tendonvib.cosim.fmpy_engine import Coupled, FMPyEngine
 from tendonvib.errors import FMUError, SimulationError
 
+__all__ = ["CEngine", "Status"]
+
 _SOURCE = Path(__file__).resolve().parent / "core" / "stepper.c"
 _CFLAGS = ["-O2", "-shared", "-fPIC", "-std=c99", "-ffp-contract=off", "-fvisibility=default"]
 _I, _D, _LL, _P = ctypes.c_int, ctypes.c_double, ctypes.c_longlong, ctypes.c_void_p
@@ -193,12 +195,18 @@ def _addr(a: np.ndarray) -> int:
     return a.ctypes.data
 
 
-def _fn(inst, name: str) -> int:
+def _fn(inst, name: str) -> int | None:
     return ctypes.cast(getattr(inst.fmu.dll, name), ctypes.c_void_p).value
 
 
 class CEngine(FMPyEngine):
-    """Same interface and results as :class:`FMPyEngine`, stepping in compiled code."""
+    """Same interface and results as :class:`FMPyEngine`, stepping in compiled code.
+
+    Parameters
+    ----------
+    coupled : Coupled
+        The FMUs and their coupling.
+    """
 
     def __init__(self, coupled: Coupled):
         super().__init__(coupled)
@@ -207,7 +215,7 @@ class CEngine(FMPyEngine):
             int(topo.in_kind[p] == LINK and topo.unit_of_output(int(topo.in_src[p])) < topo.unit_of_input(p))
             for p in range(int(topo.in_off[-1]))
         ]
-        self._arrays = {
+        self._arrays: dict[str, np.ndarray] = {
             "kind": np.ascontiguousarray(topo.in_kind, dtype=np.int32),
             "src": np.ascontiguousarray(topo.in_src, dtype=np.int32),
             "noise": np.ascontiguousarray(topo.in_noise, dtype=np.int32),
@@ -225,7 +233,7 @@ class CEngine(FMPyEngine):
             (np.array(i, dtype=np.uint32), np.array(o, dtype=np.uint32))
             for i, o in zip(topo.in_vrs, topo.out_vrs, strict=True)
         ]
-        self._stages = None
+        self._stages: ctypes.Array[_Stage] | None = None
         self._stage_arrays = []
         if coupled.stages is not None:
             stages = []
@@ -248,7 +256,7 @@ class CEngine(FMPyEngine):
                     )
                 )
             self._stages = (_Stage * max(len(stages), 1))(*stages)
-        self._units = None
+        self._units: ctypes.Array[_Unit] | None = None  # set by start()
 
     def _propagator_changed(self) -> None:
         """The propagator's nonzero rows as CSR arrays for the core, in the order the Python engine adds them."""
@@ -284,7 +292,29 @@ class CEngine(FMPyEngine):
         self._units = (_Unit * len(units))(*units)
 
     def advance(self, commands: np.ndarray, steps: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
-        """:meth:`FMPyEngine.advance`, in the core: ``len(steps)`` DAQ periods in one call."""
+        """:meth:`FMPyEngine.advance`, in the core: ``len(steps)`` DAQ periods in one call.
+
+        Parameters
+        ----------
+        commands : array (n_periods, n_dac)
+            DAC values held over each period, V.
+        steps : int array (n_periods,)
+            Physics steps in each period.
+        noise : array (total_steps, n_noise), optional
+            Additive noise per physics step and noisy input, in the input's unit.
+
+        Returns
+        -------
+        array (n_periods, n_probes)
+            The probed outputs at the start of each period (the DAQ instant).
+
+        Raises
+        ------
+        FMUError
+            If an fmi2 function fails (naming the FMU, the function, the time and the status).
+        SimulationError
+            For an output or state derivative that is not finite, or arrays of the wrong size.
+        """
         commands = np.ascontiguousarray(commands, dtype=np.float64)
         steps = np.ascontiguousarray(steps, dtype=np.int64)
         if noise is not None:
@@ -306,6 +336,7 @@ class CEngine(FMPyEngine):
         """The core's context for one chunk: the FMUs, the scheme's vectors (arrays of this engine,
         which outlive the call) and the chunk's commands, steps, noise and samples."""
         a, topo, probes = self._arrays, self.c.topology, self._arrays["probes"]
+        assert self._units is not None  # started
         ctx = _Context(
             n_units=len(self._units), units=ctypes.cast(self._units, _P), sources=ctypes.addressof(self._sources),
             n_dac=commands.shape[1] if commands.ndim == 2 else 0, commands=_addr(commands), steps=_addr(steps),
@@ -314,6 +345,7 @@ class CEngine(FMPyEngine):
             samples=_addr(samples), step_index=self.step_index, h=self.h,
         )  # fmt: skip
         if self.c.scheme == "exact":
+            assert self.c.stages is not None and self._stages is not None  # the exact scheme's
             ctx.n_stages, ctx.stages = len(self.c.stages), ctypes.cast(self._stages, _P)
             ctx.n_x, ctx.x, ctx.f, ctx.xt = len(self.x), _addr(self.x), _addr(a["f"]), _addr(a["xt"])
             ctx.P_rows, ctx.P_cols, ctx.P_vals = _addr(a["P_rows"]), _addr(a["P_cols"]), _addr(a["P_vals"])

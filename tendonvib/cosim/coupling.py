@@ -31,12 +31,26 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import linalg
 
 from tendonvib.errors import ConfigError, SimulationError
+
+__all__ = [
+    "DAC",
+    "LINK",
+    "Stage",
+    "Topology",
+    "check_explicit_step",
+    "check_stable",
+    "coupled_jacobian",
+    "evaluation_schedule",
+    "exponential_propagator",
+    "log",
+]
 
 LINK, DAC = 0, 1
 log = logging.getLogger("tendonvib.cosim")
@@ -51,6 +65,21 @@ class Topology:
     ``in_off[i] + k`` and ``out_off[i] + k`` of flat input and output buffers. Flat input
     ``p`` takes ``outputs[in_src[p]]`` (``in_kind[p] == LINK``) or command ``in_src[p]``
     (``DAC``), plus noise column ``in_noise[p]`` when that is not -1.
+
+    Parameters
+    ----------
+    in_vrs : list of list of int
+        Each FMU's driven input value references, sorted.
+    out_vrs : list of list of int
+        Each FMU's needed output value references, sorted.
+    in_kind : numpy.ndarray
+        Per flat input, ``LINK`` or ``DAC``.
+    in_src : numpy.ndarray
+        Per flat input, its flat output position (``LINK``) or DAC channel index (``DAC``).
+    in_noise : numpy.ndarray
+        Per flat input, its noise column, or -1.
+    probe_pos : numpy.ndarray
+        Flat output position of each probe.
     """
 
     in_vrs: list[list[int]]
@@ -71,17 +100,41 @@ class Topology:
         return len(self.in_vrs)
 
     def unit_of_input(self, p: int) -> int:
+        """The FMU a flat input belongs to.
+
+        Parameters
+        ----------
+        p : int
+            Flat input position.
+
+        Returns
+        -------
+        int
+            The FMU's index.
+        """
         return int(np.searchsorted(self.in_off, p, side="right") - 1)
 
     def unit_of_output(self, q: int) -> int:
+        """The FMU a flat output belongs to.
+
+        Parameters
+        ----------
+        q : int
+            Flat output position.
+
+        Returns
+        -------
+        int
+            The FMU's index.
+        """
         return int(np.searchsorted(self.out_off, q, side="right") - 1)
 
     @classmethod
     def build(cls, n_units: int, links, dac_targets, noise_targets, probes) -> Topology:
         """From links ``(src, src_vr, dst, dst_vr)``, DAC targets ``(comp, vr, channel)``, noise
         targets ``(comp, vr, column)`` and probes ``(comp, vr)``."""
-        ins = [set() for _ in range(n_units)]
-        outs = [set() for _ in range(n_units)]
+        ins: list[set[int]] = [set() for _ in range(n_units)]
+        outs: list[set[int]] = [set() for _ in range(n_units)]
         for src, src_vr, dst, dst_vr in links:
             ins[dst].add(dst_vr)
             outs[src].add(src_vr)
@@ -107,9 +160,37 @@ class Topology:
         return topo
 
     def input_pos(self, unit: int, vr: int) -> int:
+        """The flat position of a driven input.
+
+        Parameters
+        ----------
+        unit : int
+            The FMU's index.
+        vr : int
+            The input's value reference, one of ``in_vrs[unit]``.
+
+        Returns
+        -------
+        int
+            Its position in the flat input buffer.
+        """
         return int(self.in_off[unit] + self.in_vrs[unit].index(vr))
 
     def output_pos(self, unit: int, vr: int) -> int:
+        """The flat position of a needed output.
+
+        Parameters
+        ----------
+        unit : int
+            The FMU's index.
+        vr : int
+            The output's value reference, one of ``out_vrs[unit]``.
+
+        Returns
+        -------
+        int
+            Its position in the flat output buffer.
+        """
         return int(self.out_off[unit] + self.out_vrs[unit].index(vr))
 
 
@@ -117,7 +198,19 @@ class Topology:
 class Stage:
     """One step of the exact scheme's evaluation pass: set inputs ``inputs`` (flat positions) of
     FMU ``unit``, read its outputs ``outputs`` (flat positions), then, if ``derivatives``, its
-    state derivatives."""
+    state derivatives.
+
+    Parameters
+    ----------
+    unit : int
+        The FMU's index.
+    inputs : list of int
+        Flat input positions to set.
+    outputs : list of int
+        Flat output positions to read.
+    derivatives : bool
+        Read the FMU's state derivatives last.
+    """
 
     unit: int
     inputs: list[int]
@@ -126,13 +219,30 @@ class Stage:
 
 
 def evaluation_schedule(
-    topo: Topology, dependencies: list[dict[int, list[int] | None]], names: list[str]
+    topo: Topology, dependencies: Sequence[Mapping[int, list[int] | None]], names: list[str]
 ) -> list[Stage]:
     """Stages that read every output a connection needs after the inputs it depends on, then,
     per FMU, a last stage that sets the remaining inputs, reads the outputs only sampled (probes)
     and the state derivatives: few calls, no output read before its inputs are set.
 
-    ``dependencies[i][vr]``: the input VRs output ``vr`` of FMU ``i`` depends on (None: all).
+    Parameters
+    ----------
+    topo : Topology
+        The flat layout.
+    dependencies : list of dict
+        ``dependencies[i][vr]``: the input VRs output ``vr`` of FMU ``i`` depends on (None: all).
+    names : list of str
+        The FMUs' component names (for the message).
+
+    Returns
+    -------
+    list of Stage
+        The evaluation pass, in order.
+
+    Raises
+    ------
+    ConfigError
+        If connected outputs form an algebraic loop.
     """
     done_out: set[int] = set()
     set_in: set[int] = set()
@@ -194,8 +304,25 @@ def _stacked(topo: Topology, models: list[tuple]):
 def coupled_jacobian(topo: Topology, models: list[tuple]) -> np.ndarray:
     """Jacobian of the connected FMUs' state derivatives with respect to all their states.
 
-    ``models[i] = (A, B, C, D)`` over FMU i's states, driven inputs and needed outputs. With
-    the connections u = L y + e, y = C x + D u:  J = A + B (I - L D)^-1 L C.
+    With the connections u = L y + e, y = C x + D u:  J = A + B (I - L D)^-1 L C.
+
+    Parameters
+    ----------
+    topo : Topology
+        The flat layout.
+    models : list of tuple
+        ``models[i] = (A, B, C, D)`` over FMU i's states, driven inputs and needed outputs
+        (SI units of the FMUs' variables, time in s).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``J``, 1/s, square over all states.
+
+    Raises
+    ------
+    ConfigError
+        If the interface ``I - L D`` is singular (an algebraic loop with no solution).
     """
     A, B, C, D = _stacked(topo, models)
     n_in, n_out = B.shape[1], C.shape[0]
@@ -212,7 +339,26 @@ def coupled_jacobian(topo: Topology, models: list[tuple]) -> np.ndarray:
 
 
 def exponential_propagator(J: np.ndarray, h: float) -> np.ndarray:
-    """``h phi1(h J) = int_0^h exp(J s) ds``: the top-right block of expm([[J, I], [0, 0]] h)."""
+    """``h phi1(h J) = int_0^h exp(J s) ds``: the top-right block of expm([[J, I], [0, 0]] h).
+
+    Parameters
+    ----------
+    J : numpy.ndarray
+        Jacobian of the coupled system, 1/s (:func:`coupled_jacobian`).
+    h : float
+        Physics step, s.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``h phi1(h J)``, s, of ``J``'s shape.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> exponential_propagator(np.zeros((1, 1)), 0.5)
+    array([[0.5]])
+    """
     n = J.shape[0]
     aug = np.zeros((2 * n, 2 * n))
     aug[:n, :n], aug[:n, n:] = J * h, np.eye(n) * h
@@ -221,7 +367,20 @@ def exponential_propagator(J: np.ndarray, h: float) -> np.ndarray:
 
 def check_stable(J: np.ndarray, names: list[str]) -> None:
     """Refuse a coupled linearisation with a growing mode: a passive vibrator has none, so it
-    points to a wrong parameter (a negative mass, stiffness or damping)."""
+    points to a wrong parameter (a negative mass, stiffness or damping).
+
+    Parameters
+    ----------
+    J : numpy.ndarray
+        Jacobian of the coupled FMUs, 1/s (:func:`coupled_jacobian`).
+    names : list of str
+        The FMUs' component names (for the message).
+
+    Raises
+    ------
+    SimulationError
+        If an eigenvalue of ``J`` has a positive real part (beyond round-off).
+    """
     if J.size == 0:
         return
     lam = np.linalg.eigvals(J)
@@ -273,7 +432,24 @@ def explicit_step_map(topo: Topology, models: list[tuple], h: float) -> np.ndarr
 
 
 def check_explicit_step(topo: Topology, models: list[tuple], h: float, names: list[str]) -> None:
-    """Refuse a physics step at which the explicit scheme is unstable, naming the largest stable one."""
+    """Refuse a physics step at which the explicit scheme is unstable, naming the largest stable one.
+
+    Parameters
+    ----------
+    topo : Topology
+        The flat layout.
+    models : list of tuple
+        Each FMU's linearisation ``(A, B, C, D)``, as for :func:`coupled_jacobian`.
+    h : float
+        Physics step, s.
+    names : list of str
+        The FMUs' component names (for the message).
+
+    Raises
+    ------
+    ConfigError
+        If the spectral radius of the scheme's one-step map at ``h`` exceeds 1.
+    """
 
     def radius(step: float) -> float:
         return float(np.max(np.abs(np.linalg.eigvals(explicit_step_map(topo, models, step)))))

@@ -28,32 +28,88 @@ the same one as an uninterrupted run.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from tendonvib.errors import ConfigError
 
+__all__ = ["COUNT_SUFFIX", "check_coupling", "columns_of", "event_kinds", "event_tables"]
+
 COUNT_SUFFIX = "_count"
 
 
 def event_kinds(names) -> list[str]:
-    """The event kinds of a run's record names: every ``<kind>_count`` gives ``<kind>``."""
+    """The event kinds of a run's record names: every ``<kind>_count`` gives ``<kind>``.
+
+    Parameters
+    ----------
+    names : iterable of str
+        Record (channel) names.
+
+    Returns
+    -------
+    list of str
+        The kinds, in the order of their counts.
+
+    Examples
+    --------
+    >>> event_kinds(["time_s", "impact_count", "impact_v", "_count"])
+    ['impact']
+    """
     return [n[: -len(COUNT_SUFFIX)] for n in names if n.endswith(COUNT_SUFFIX) and len(n) > len(COUNT_SUFFIX)]
 
 
 def columns_of(kind: str, names) -> list[str]:
-    """The record names that are columns of ``kind``'s table (``<kind>_<column>``, not its count)."""
+    """The record names that are columns of ``kind``'s table (``<kind>_<column>``, not its count).
+
+    Parameters
+    ----------
+    kind : str
+        An event kind (:func:`event_kinds`).
+    names : iterable of str
+        Record (channel) names.
+
+    Returns
+    -------
+    list of str
+        The full record names ``<kind>_<column>``.
+
+    Examples
+    --------
+    >>> columns_of("impact", ["impact_count", "impact_time", "impact_v", "x"])
+    ['impact_time', 'impact_v']
+    """
     prefix = kind + "_"
     return [n for n in names if n.startswith(prefix) and n != kind + COUNT_SUFFIX and n[len(prefix) :]]
 
 
 def event_tables(
     channels: Mapping[str, np.ndarray], units: Mapping[str, str] | None = None
-) -> dict[str, dict[str, np.ndarray]]:
+) -> dict[str, dict[str, Any]]:
     """The events tables of recorded ``channels`` (name -> samples, with ``time_s``), see the module.
 
     Columns whose unit is known (``units``) keep it in the returned ``"units"`` entry of each
     table: ``{"sample_s": "s", "count": "1", "missed": "1", column: unit, ...}``.
+
+    Parameters
+    ----------
+    channels : mapping of str to numpy.ndarray
+        Record name -> samples, with ``time_s`` (s).
+    units : mapping of str to str, optional
+        Record name -> unit.
+
+    Returns
+    -------
+    dict
+        Kind -> table: column -> values at the rows where the count rose, and ``"units"``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = event_tables({"time_s": np.array([0.0, 0.1, 0.2]), "hit_count": np.array([0.0, 2.0, 2.0])})
+    >>> t["hit"]["sample_s"].tolist(), t["hit"]["missed"].tolist()
+    ([0.1], [1.0])
     """
     tables = {}
     names = list(channels)
@@ -78,7 +134,20 @@ def event_tables(
 def check_coupling(fmus, coupling: str) -> None:
     """Refuse the exact coupling for an FMU with event indicators: its exponential-Euler Model
     Exchange stepping (:mod:`tendonvib.cosim.coupling`) does not handle state events, while each
-    FMU's Co-Simulation step (``physics.coupling = "explicit"``) locates them."""
+    FMU's Co-Simulation step (``physics.coupling = "explicit"``) locates them.
+
+    Parameters
+    ----------
+    fmus : iterable of FMUComponent
+        The system's FMUs (:class:`~tendonvib.cosim.fmu_component.FMUComponent`).
+    coupling : str
+        ``physics.coupling``: ``"exact"`` or ``"explicit"``.
+
+    Raises
+    ------
+    ConfigError
+        If the coupling is exact and an FMU declares event indicators.
+    """
     if coupling != "exact":
         return
     for component in fmus:

@@ -19,14 +19,32 @@ from tendonvib.cosim.coupling import DAC, Stage, Topology
 from tendonvib.cosim.fmu_component import FMUComponent, FMUInstance
 from tendonvib.errors import SimulationError
 
+__all__ = ["Coupled", "FMPyEngine"]
+
 
 @dataclass
 class Coupled:
     """What an engine needs to step the FMUs: the components, the flat layout, the scheme.
 
-    ``jacobian`` (exact scheme): J of the coupled FMUs; ``propagator``: h phi1(h J), n_x x n_x;
-    ``stages``: the evaluation pass; ``start``: ``"rest"`` (the FMUs' start values) or
-    ``"equilibrium"`` (the static equilibrium with the DAC at 0 V, e.g. under a preload).
+    Parameters
+    ----------
+    components : list of FMUComponent
+        The FMUs, in stepping order.
+    topology : Topology
+        The flat layout of their driven inputs and needed outputs.
+    scheme : str
+        ``"exact"`` or ``"explicit"`` (:mod:`tendonvib.cosim.coupling`).
+    step_s : float
+        Physics step h, s.
+    stages : list of Stage, optional
+        Exact scheme: the evaluation pass.
+    propagator : numpy.ndarray, optional
+        Exact scheme: h phi1(h J), s, n_x x n_x.
+    jacobian : numpy.ndarray, optional
+        Exact scheme: J of the coupled FMUs, 1/s.
+    start : str
+        ``"rest"`` (the FMUs' start values) or ``"equilibrium"`` (the static equilibrium with the
+        DAC at 0 V, e.g. under a preload).
     """
 
     components: list[FMUComponent]
@@ -43,13 +61,40 @@ class Coupled:
         return np.concatenate([[0], np.cumsum([c.n_states for c in self.components])]).astype(np.int32)
 
     def variable_name(self, unit: int, vr: int) -> str:
+        """The name of an FMU's variable.
+
+        Parameters
+        ----------
+        unit : int
+            The FMU's index in ``components``.
+        vr : int
+            The variable's value reference.
+
+        Returns
+        -------
+        str
+            Its name, or ``"value reference <vr>"`` if the FMU has none by that reference.
+        """
         for v in self.components[unit].model_description.modelVariables:
             if v.valueReference == vr:
                 return v.name
         return f"value reference {vr}"
 
     def describe_position(self, kind: str, pos: int) -> str:
-        """``"FMU 'slide' output F_joint"`` for a flat output (``kind="output"``) or state position."""
+        """``"FMU 'slide' output F_joint"`` for a flat output (``kind="output"``) or state position.
+
+        Parameters
+        ----------
+        kind : str
+            ``"output"`` for a flat output position, anything else for a state position.
+        pos : int
+            The position in the flat output buffer or in the states of all FMUs.
+
+        Returns
+        -------
+        str
+            The FMU and the variable (its state derivative, for a state).
+        """
         topo = self.topology
         if kind == "output":
             i = topo.unit_of_output(pos)
@@ -62,7 +107,13 @@ class Coupled:
 
 
 class FMPyEngine:
-    """Steps the FMUs of a :class:`Coupled` system through fmpy, one physics step at a time."""
+    """Steps the FMUs of a :class:`Coupled` system through fmpy, one physics step at a time.
+
+    Parameters
+    ----------
+    coupled : Coupled
+        The FMUs and their coupling; a context manager (``with``) starts and closes them.
+    """
 
     def __init__(self, coupled: Coupled):
         self.c = coupled
@@ -115,8 +166,19 @@ class FMPyEngine:
         self.close()
 
     def set_parameters(self, values: list[tuple[int, int, float]]) -> None:
-        """Set tunable parameters ``(FMU index, value reference, value)`` between steps; the exact
-        scheme then linearises the FMUs again, so that it stays exact."""
+        """Set tunable parameters between steps; the exact scheme then linearises the FMUs
+        again, so that it stays exact.
+
+        Parameters
+        ----------
+        values : list of tuple
+            ``(FMU index, value reference, value)``, the value in the parameter's unit.
+
+        Raises
+        ------
+        SimulationError
+            If the coupled FMUs are unstable with the new values (exact scheme).
+        """
         for unit, vr, value in values:
             inst = self.instances[unit]
             if inst.interface == "me":  # Model Exchange takes tunable parameters in event mode
@@ -143,7 +205,7 @@ class FMPyEngine:
 
     def state(self) -> dict[str, np.ndarray]:
         """Everything needed to continue later, as named arrays (no pickle)."""
-        out = {"step_index": np.array(self.step_index, dtype=np.int64)}
+        out: dict[str, np.ndarray] = {"step_index": np.array(self.step_index, dtype=np.int64)}
         if self.c.scheme == "exact":
             out["x"] = self.x.copy()
             return out
@@ -155,7 +217,14 @@ class FMPyEngine:
         return out
 
     def set_state(self, state: dict[str, np.ndarray]) -> None:
-        """Restore what :meth:`state` returned (after :meth:`start`)."""
+        """Restore what :meth:`state` returned (after :meth:`start`).
+
+        Parameters
+        ----------
+        state : dict of str to numpy.ndarray
+            ``step_index``, and ``x`` (exact scheme) or the serialized FMU states and ``prev``,
+            ``old`` (explicit scheme).
+        """
         self.step_index = int(state["step_index"])
         if self.c.scheme == "exact":
             self.x[:] = state["x"]
@@ -224,6 +293,7 @@ class FMPyEngine:
         """The exact scheme's evaluation pass at the current states: every needed output (into
         ``self.outputs``) in feedthrough order, then the state derivatives, which it returns."""
         topo, x_off, t = self.c.topology, self.c.x_off, self.step_index * self.h
+        assert self.c.stages is not None  # the exact scheme's
         f = np.zeros_like(self.x)
         outputs = self.outputs
         for i, inst in enumerate(self.instances):
@@ -271,6 +341,7 @@ class FMPyEngine:
             scale = norm if scale is None else scale
             if norm <= tolerance * max(scale, 1.0):
                 return
+            assert self.c.jacobian is not None  # equilibrium: the exact scheme's
             self.x -= np.linalg.solve(self.c.jacobian, f)
         raise SimulationError(
             f"the FMUs do not settle to a static equilibrium (|dx/dt| = {norm:.3g} after {iterations} iterations); "

@@ -28,10 +28,23 @@ from tendonvib.checks import real, suggestion
 from tendonvib.errors import FMUError
 from tendonvib.fmus.build import file_sha256
 
+__all__ = ["FMUComponent", "FMUInstance", "Port", "check_archive", "extracted"]
+
 
 def check_archive(path: Path | str) -> None:
     """Refuse an FMU archive that is missing, not a zip, unreadable, or has absolute or ``..``
-    member paths. Checked before anything is extracted."""
+    member paths. Checked before anything is extracted.
+
+    Parameters
+    ----------
+    path : path
+        The ``.fmu`` file.
+
+    Raises
+    ------
+    FMUError
+        Naming the file and what is wrong with it.
+    """
     path = Path(path)
     if not path.is_file():
         raise FMUError(f"FMU file {path} does not exist")
@@ -65,7 +78,25 @@ def _manifest(folder: Path) -> dict[str, str]:
 
 
 def extracted(path: Path | str, sha256: str) -> Path:
-    """The folder holding the FMU's extracted files, extracted once per SHA-256 and verified."""
+    """The folder holding the FMU's extracted files, extracted once per SHA-256 and verified.
+
+    Parameters
+    ----------
+    path : path
+        The ``.fmu`` file (checked by :func:`check_archive` first).
+    sha256 : str
+        Its SHA-256, hex: the name of its folder in the cache.
+
+    Returns
+    -------
+    Path
+        ``$TENDONVIB_CACHE/extracted/<sha256>``.
+
+    Raises
+    ------
+    FMUError
+        If the cache cannot be written or the archive cannot be extracted.
+    """
     root = _extraction_root()
     folder = root / sha256
     manifest = folder / "MANIFEST.json"
@@ -99,7 +130,19 @@ def extracted(path: Path | str, sha256: str) -> Path:
 
 @dataclass
 class Port:
-    """An FMU variable used as a co-simulation port."""
+    """An FMU variable used as a co-simulation port.
+
+    Parameters
+    ----------
+    name : str
+        The variable's name.
+    value_reference : int
+        Its value reference.
+    unit : str
+        Its unit (``""`` when the FMU declares none).
+    causality : str
+        ``"input"``, ``"output"``, ``"parameter"``, ...
+    """
 
     name: str
     value_reference: int
@@ -110,7 +153,7 @@ class Port:
 #: Collectors by the componentEnvironment value their instance's callbacks carry.
 _COLLECTORS: dict[int, LogCollector] = {}
 _KEYS = itertools.count(1)
-_LOGGER = []  # the process's one ctypes logger callback, created once and never freed
+_LOGGER: list = []  # the process's one ctypes logger callback, created once and never freed
 
 
 def _dispatch(env, instance_name, status, category, message) -> None:
@@ -210,7 +253,25 @@ class FMUComponent:
         return self.model_description.numberOfContinuousStates
 
     def port(self, port_name: str, causality: str) -> Port:
-        """A port of the given causality ('input' or 'output'), or a clear error."""
+        """A port of the given causality ('input' or 'output'), or a clear error.
+
+        Parameters
+        ----------
+        port_name : str
+            The FMU variable's name.
+        causality : str
+            ``"input"`` or ``"output"``.
+
+        Returns
+        -------
+        Port
+            The variable.
+
+        Raises
+        ------
+        FMUError
+            If the FMU has no variable of that name and causality (with the nearest name).
+        """
         port = self.ports.get(port_name)
         if port is None or port.causality != causality:
             known = [n for n, p in self.ports.items() if p.causality == causality]
@@ -222,7 +283,18 @@ class FMUComponent:
 
     def output_dependencies(self, output_vr: int) -> list[int] | None:
         """Value references of the inputs an output depends on directly (feedthrough), from the
-        model structure; None when the FMU does not say (then it may depend on every input)."""
+        model structure; None when the FMU does not say (then it may depend on every input).
+
+        Parameters
+        ----------
+        output_vr : int
+            The output's value reference.
+
+        Returns
+        -------
+        list of int or None
+            The inputs' value references.
+        """
         for unknown in self.model_description.outputs:
             if unknown.variable.valueReference == output_vr:
                 if unknown.dependencies is None:
@@ -231,7 +303,23 @@ class FMUComponent:
         return None
 
     def instantiate(self, interface: str = "cs") -> FMUInstance:
-        """A fresh initialised instance for Co-Simulation (``"cs"``) or Model Exchange (``"me"``)."""
+        """A fresh initialised instance for Co-Simulation (``"cs"``) or Model Exchange (``"me"``).
+
+        Parameters
+        ----------
+        interface : str
+            ``"cs"`` or ``"me"``.
+
+        Returns
+        -------
+        FMUInstance
+            Initialised with the component's parameters; the caller frees it.
+
+        Raises
+        ------
+        FMUError
+            If the FMU lacks the interface, cannot be loaded or fails to initialise.
+        """
         if self._folder is None:
             self._folder = extracted(self.path, self.sha256)
         return FMUInstance(self, self._folder, interface)
@@ -241,6 +329,15 @@ class FMUInstance:
     """An initialised fmpy instance of an :class:`FMUComponent` (in continuous-time mode for ME).
 
     Failed calls raise :class:`~tendonvib.errors.FMUError` with the FMU's own last message.
+
+    Parameters
+    ----------
+    component : FMUComponent
+        The FMU and its parameters, set in initialization mode.
+    folder : Path
+        Its extracted files (:func:`extracted`).
+    interface : str
+        ``"cs"`` (Co-Simulation) or ``"me"`` (Model Exchange).
     """
 
     def __init__(self, component: FMUComponent, folder: Path, interface: str):
@@ -280,7 +377,25 @@ class FMUInstance:
             raise
 
     def call(self, method: str, *args, **kwargs):
-        """Call an fmpy method; a failed status becomes an FMUError naming the FMU and its message."""
+        """Call an fmpy method; a failed status becomes an FMUError naming the FMU and its message.
+
+        Parameters
+        ----------
+        method : str
+            The fmpy method's name (the fmi2 function without its ``fmi2`` prefix: ``"getReal"``).
+        *args, **kwargs
+            Its arguments.
+
+        Returns
+        -------
+        object
+            What the method returns.
+
+        Raises
+        ------
+        FMUError
+            If the call fails.
+        """
         try:
             return getattr(self.fmu, method)(*args, **kwargs)
         except Exception as exc:
@@ -294,6 +409,18 @@ class FMUInstance:
         of the state derivatives and of ``outputs`` with respect to the states and ``inputs``
         (value references). From ``fmi2GetDirectionalDerivative`` when the FMU provides it,
         otherwise central differences of its equations (exact up to rounding for a linear model).
+
+        Parameters
+        ----------
+        inputs : list of int
+            Value references of the inputs.
+        outputs : list of int
+            Value references of the outputs.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(A, B, C, D)`` in the FMU's units (time in s).
         """
         md = self.component.model_description
         states = [d.variable.derivative.valueReference for d in md.derivatives]

@@ -14,12 +14,18 @@ parameters (:func:`tendonvib.cosim.system.parse_system` applies the factors); th
 sources put there: every source is referred to the output by the transfer function of the
 stages after it (the stages are linear and nothing on the sensing path acts back on the
 mechanics, so adding the output-referred sum at the ADC is the same as adding each source
-where it arises), discretised by the bilinear transform at the DAQ rate. Its sources
-(:class:`~tendonvib.signals.noise.NoiseSource`, one generator each, from the rig seed and the
-run's seed) make the same numbers for any chunking, engine or resume. A node's filters start at
-the steady state of its offset: the board has been on long before the run starts, so the
-offsets before a high-pass do not ring at t = 0, and those after it are a DC level from the
-first sample.
+where it arises), discretised by the bilinear transform at the DAQ rate. It is computed stage
+by stage, as a Horner scheme: the sources that join the path at a stage's output (each through
+its own first-order response) are added there, and the sum passes each later stage once, every
+first-order response discretised on its own (no root finding on a product of stages). A 1/f
+shaping filter that several sources share up to a gain (the eight LF412s'; the AD620s' and the
+difference amplifier's) shapes, by linearity, the sum of their deviates once: where they all
+join through constant gains, there; otherwise at each output, from their deviates carried
+through the same stages. Its sources (:class:`~tendonvib.signals.noise.NoiseSource`, one
+generator each, from the rig seed and the run's seed) make the same numbers for any chunking,
+engine or resume. The stages start at the steady state of the offsets: the board has been on
+long before the run starts, so the offsets before a high-pass do not ring at t = 0, and those
+after it are a DC level from the first sample.
 
 :func:`output_psd` is the closed form of that noise at an output: each source's data-sheet
 density through the continuous response of the stages after it (the analog double integrator's
@@ -56,7 +62,19 @@ T_BOARD_K = 298.15  # the datasheets' 25 degC
 
 @dataclass(frozen=True)
 class Figure:
-    """A datasheet figure: the value used (``typ``), the range drawn (``low`` to ``high``), unit and source."""
+    """A datasheet figure: the value used (``typ``), the range drawn (``low`` to ``high``), unit and source.
+
+    Parameters
+    ----------
+    typ : float
+        The typical value, in ``unit``.
+    low, high : float
+        The range drawn, in ``unit``.
+    unit : str
+        The figure's unit.
+    source : str
+        Where it comes from (the datasheet).
+    """
 
     typ: float
     low: float
@@ -138,7 +156,18 @@ def draw(seed: int) -> dict:
     """The rig a seed draws (JSON-able): ``factors`` on component values, each amplifier's
     ``offsets_V`` and ``drifts_V_per_K`` (referred to its input), each ADC path's offset, each
     LF412's bias current, and the board's ``temperature``. Every value is drawn uniformly within
-    its figure's range (:data:`FIGURES`), in a fixed order, from ``numpy.random.default_rng(seed)``."""
+    its figure's range (:data:`FIGURES`), in a fixed order, from ``numpy.random.default_rng(seed)``.
+
+    Parameters
+    ----------
+    seed : int
+        The rig's seed, 0 to 2**64 - 1.
+
+    Returns
+    -------
+    dict
+        The drawn rig, with its ``seed``.
+    """
     rng = np.random.default_rng(seed)
     temperature = {k: _uniform(rng, f"temperature.{k}") for k in ("static", "warmup")}
     factors = {}
@@ -159,7 +188,22 @@ def drawn_parameters(rig: dict, nominal: dict[str, float], prefix: str) -> dict[
     """The drawn values of one model's parameters: ``nominal`` (its own names: the FMU's start
     values with the system's settings) times the rig's factors for ``prefix`` (``conditioning``,
     ``integrator``). An AD620's gain error scales its gain ``1 + 2 R_stage1 / RG``, so it scales
-    ``R_stage1`` by ``(G (1 + e) - 1) / (G - 1)``."""
+    ``R_stage1`` by ``(G (1 + e) - 1) / (G - 1)``.
+
+    Parameters
+    ----------
+    rig : dict
+        From :func:`draw`.
+    nominal : dict of str to float
+        The model's parameter values, SI units.
+    prefix : str
+        ``"conditioning"`` or ``"integrator"``.
+
+    Returns
+    -------
+    dict of str to float
+        The drawn values of the parameters the rig varies, by the model's names.
+    """
     out = {}
     for key, factor in rig["factors"].items():
         part, _, name = key.partition(".")
@@ -174,7 +218,28 @@ def drawn_parameters(rig: dict, nominal: dict[str, float], prefix: str) -> dict[
 
 
 def rig_seed(value) -> int | None:
-    """The ``rig`` setting read: ``"ideal"`` (None), a seed, or ``{ seed = N }`` (the seed)."""
+    """The ``rig`` setting read: ``"ideal"`` (None), a seed, or ``{ seed = N }`` (the seed).
+
+    Parameters
+    ----------
+    value : str, int or dict
+        The system's ``rig`` setting.
+
+    Returns
+    -------
+    int or None
+        The seed, 0 to 2**64 - 1; None for the ideal rig.
+
+    Raises
+    ------
+    ConfigError
+        For any other value.
+
+    Examples
+    --------
+    >>> rig_seed("ideal") is None, rig_seed({"seed": 7})
+    (True, 7)
+    """
     from tendonvib.checks import integer
     from tendonvib.errors import ConfigError
 
@@ -195,6 +260,13 @@ def apply_rig(value, system) -> dict | None:
     system sets itself; an integrating block's ``sensitivity_V_per_mps2`` given as
     ``{ from = "<conditioning>.adc_sensitivity" }`` becomes the board's nominal sensitivity
     (what a lab computes from the nominal values, not the drawn ones the FMU would declare).
+
+    Parameters
+    ----------
+    value : str, int or dict
+        The ``rig`` setting (:func:`rig_seed`).
+    system : System
+        The parsed system, whose components' parameters and options are changed.
 
     Returns
     -------
@@ -278,7 +350,7 @@ def _board_nodes(p: dict, rig: dict) -> list:
     g_base = analytic.ad620_gain(p["RG_base"], p["ampBase.R_stage1"])
     hp = analytic.high_pass(p["R_hp"], p["C_hp"])
     r_b = _fig("acc.bridge_ohm")
-    nodes = []
+    nodes: list[tuple] = []  # (name, (white, corner), response[s], [offset]): responses by output below
     for tag, g, sign in (("acc_cone", g_cone, 1.0), ("acc_base", g_base, -1.0)):
         corner = _fig("ad620.e_ni_corner")
         parts = [(_johnson(r_b), 0.0), (_fig("ad620.e_ni"), corner), (_fig("ad620.e_no") / g, corner),
@@ -313,11 +385,141 @@ def _integrator_nodes(p: dict, rig: dict) -> tuple[list, analytic.Rational]:
     return nodes, analytic.series(*[tf for _, tf in stages])
 
 
-def _sos(tf: analytic.Rational, fs_hz: float) -> np.ndarray:
-    """A continuous response discretised by the bilinear transform, as second-order sections."""
+def _first_order(tf: analytic.Rational, fs_hz: float) -> tuple[float, float, float | None]:
+    """A continuous response of degree 0 or 1, ``(n1 s + n0) / (d1 s + d0)``, discretised by the
+    bilinear transform ``s = 2 fs (1 - z^-1) / (1 + z^-1)``: ``(b0 + b1 z^-1) / (1 + a1 z^-1)``
+    as ``(b0, b1, a1)``; a constant is ``(k, 0, None)``."""
     num, den = (np.trim_zeros(np.atleast_1d(np.asarray(c, dtype=float)), "f") for c in tf)
-    z, p, k = signal.tf2zpk(num / den[0], den / den[0])
-    return signal.zpk2sos(*signal.bilinear_zpk(z, p, k, fs_hz))
+    if len(den) == 1 and len(num) <= 1:
+        return (float(num[0] / den[0]) if len(num) else 0.0), 0.0, None
+    if len(den) != 2 or len(num) > 2:
+        raise ValueError(f"a stage of first order was expected, got {num} / {den}")
+    n1, n0 = (0.0, num[0]) if len(num) == 1 else num
+    d1, d0 = den
+    k = 2.0 * fs_hz
+    a0 = k * d1 + d0
+    return float((k * n1 + n0) / a0), float((n0 - k * n1) / a0), float((d0 - k * d1) / a0)
+
+
+def _network(rig: dict, conditioning, integrator) -> tuple[dict, dict, dict]:
+    """The sensing path as the points where the sources join it, in signal order: ``points``
+    (point -> (the point before it or None, the stage's continuous response from it)), ``joins``
+    (node -> (its point, its own response to that point)) and ``outputs`` (``"v_diff"``,
+    ``"v_adc"``, ``"v_out"`` -> point). The stages and the nodes' responses are those of
+    :func:`_board_nodes` and :func:`_integrator_nodes` factored: a node's response to an output is
+    its own response times the stages from its point on."""
+    points: dict = {}
+    joins: dict = {}
+    outputs: dict = {}
+    if conditioning is not None:
+        p = conditioning
+        g_cone = analytic.ad620_gain(p["RG_cone"], p["ampCone.R_stage1"])
+        g_base = analytic.ad620_gain(p["RG_base"], p["ampBase.R_stage1"])
+        points["in"] = (None, None)  # the sum the high-pass takes: the AD620s' outputs and the difference amp's
+        points["v_diff"] = ("in", analytic.high_pass(p["R_hp"], p["C_hp"]))
+        points["lp"] = ("v_diff", analytic.lossy_integrator(p["R_lp_in"], p["R_lp_f"], p["C_lp_f"]))
+        points["v_adc"] = ("lp", analytic.gain(-p["R_g2_f"] / p["R_g2_in"]))
+        joins |= {"acc_cone": ("in", analytic.gain(g_cone)), "acc_base": ("in", analytic.gain(-g_base)),
+                  "diff": ("in", analytic.gain(1.0))}  # fmt: skip
+        for point, made in (("v_diff", _buffer_nodes("hp", p["R_hp"], p["C_hp"], rig)),
+                            ("lp", _stage_nodes("lp", p["R_lp_in"], p["R_lp_f"], p["C_lp_f"], rig)),
+                            ("v_adc", _stage_nodes("g2", p["R_g2_in"], p["R_g2_f"], 0.0, rig))):  # fmt: skip
+            joins |= {n[0]: (point, n[2]) for n in made}
+        outputs |= {"v_diff": "v_diff", "v_adc": "v_adc"}
+    if integrator is not None:
+        p = integrator
+        hp = analytic.high_pass(p["R_hp"], p["C_hp"])
+        li = analytic.lossy_integrator(p["R_in"], p["R_f"], p["C_f"])
+        before = "v_diff" if conditioning is not None else None
+        for tag, tf in (("i_hp1", hp), ("i_int1", li), ("i_hp2", hp), ("i_int2", li), ("i_hp3", hp)):
+            points[tag] = (before, tf)
+            made = (_buffer_nodes(tag, p["R_hp"], p["C_hp"], rig) if "hp" in tag
+                    else _stage_nodes(tag, p["R_in"], p["R_f"], p["C_f"], rig))  # fmt: skip
+            joins |= {n[0]: (tag, n[2]) for n in made}
+            before = tag
+        outputs["v_out"] = before
+    return points, joins, outputs
+
+
+def _merged(terms: list) -> list:
+    """A point's terms with those on one signal (the offsets' constant, the temperature) added up,
+    after the others."""
+    out: list = []
+    shared: dict = {}
+    for b0, b1, s in terms:
+        if s[0] in ("one", "dT"):
+            c0, c1 = shared.get(s, (0.0, 0.0))
+            shared[s] = (c0 + b0, c1 + b1)
+        else:
+            out.append((b0, b1, s))
+    return out + [(b0, b1, s) for s, (b0, b1) in shared.items()]
+
+
+def _accumulate(out: np.ndarray, terms: list, tmp: np.ndarray) -> None:
+    """``out`` = the sum of ``k s`` over ``terms`` ``(k, s)`` in their order (``s`` None: the constant
+    1); zero without any. Elementwise, so the same for any chunking."""
+    started = False
+    for k, s in terms:
+        if not k:
+            continue
+        if s is None:
+            if started:
+                out += k
+            else:
+                out.fill(k)
+        elif started:
+            np.multiply(s, k, out=tmp)
+            out += tmp
+        else:
+            np.multiply(s, k, out=out)
+        started = True
+    if not started:
+        out.fill(0.0)
+
+
+def _accumulate_pair(a: np.ndarray, b: np.ndarray, terms: list, tmp: np.ndarray) -> None:
+    """:func:`_accumulate` of ``(b0, s)`` into ``a`` and of ``(b1, s)`` into ``b`` over ``terms``
+    ``(b0, b1, s)``, each product computed once where ``b1`` is ``b0`` or ``-b0`` (the same bits)."""
+    started = [False, False]
+    for k0, k1, s in terms:
+        if s is None or not k0 or k1 not in (k0, -k0):
+            _accumulate_into(a, k0, s, tmp, started, 0)
+            _accumulate_into(b, k1, s, tmp, started, 1)
+            continue
+        product = tmp if started[0] else a
+        np.multiply(s, k0, out=product)
+        if started[0]:
+            a += product
+        if started[1]:
+            if k1 == k0:
+                b += product
+            else:
+                b -= product
+        elif k1 == k0:
+            np.copyto(b, product)
+        else:
+            np.negative(product, out=b)
+        started[:] = [True, True]
+    for out, done in zip((a, b), started, strict=True):
+        if not done:
+            out.fill(0.0)
+
+
+def _accumulate_into(out: np.ndarray, k: float, s, tmp: np.ndarray, started: list, i: int) -> None:
+    """One term ``k s`` of :func:`_accumulate_pair` into ``out`` (``started[i]``: it holds a sum)."""
+    if not k:
+        return
+    if s is None:
+        if started[i]:
+            out += k
+        else:
+            out.fill(k)
+    elif started[i]:
+        np.multiply(s, k, out=tmp)
+        out += tmp
+    else:
+        np.multiply(s, k, out=out)
+    started[i] = True
 
 
 def _nodes(rig: dict, wanted: set, conditioning, integrator) -> list:
@@ -338,7 +540,26 @@ def output_psd(rig: dict, output: str, conditioning, integrator, fs_hz: float, f
     continuous response of the stages after it, summed (independent sources), plus the ADC's
     white noise (0.5 LSB rms over fs/2). What :class:`RigNoise` draws, before its bilinear
     discretisation; its offsets and drifts are not noise and are left out, and so is the ADC's
-    quantisation."""
+    quantisation.
+
+    Parameters
+    ----------
+    rig : dict
+        From :func:`draw`.
+    output : str
+        ``"v_adc"``, ``"v_diff"`` or ``"v_out"``.
+    conditioning, integrator : dict or None
+        The drawn parameter values of the conditioning and integrator (None: absent).
+    fs_hz : float
+        DAQ rate, Hz.
+    f_hz : array_like
+        Frequencies, Hz (> 0).
+
+    Returns
+    -------
+    numpy.ndarray
+        The density, V^2/Hz, of ``f_hz``'s shape.
+    """
     f = np.asarray(f_hz, dtype=float)
     s = 2j * np.pi * f
     total = np.full(f.shape, _fig("adc.noise") ** 2 / (fs_hz / 2))
@@ -375,57 +596,247 @@ class RigNoise:
         temperature = rig["temperature_K"]
         self.static_K, self.warmup_K = temperature["static"], temperature["warmup"]
         self.walk = NoiseSource(fs_hz, 0.0, 0.0, _fig("temperature.walk"), rngs[0])
-        self.nodes = []
-        for (name, (white, corner), outputs, *extra), rng in zip(nodes, rngs[1:], strict=False):
+        #: (name, source, offset V, drift V/K) of every node, in the order of their generators
+        self.sources = []
+        for (name, (white, corner), _, *extra), rng in zip(nodes, rngs[1:], strict=False):
             offset = rig["offsets_V"].get(name, 0.0) + (extra[0] if extra else 0.0)
             drift = rig["drifts_V_per_K"].get(name, 0.0)
-            u0 = offset + drift * self.static_K
-            filters = {}
-            for ch, path in self.channels.items():
-                if path in outputs:
-                    sos = _sos(outputs[path], fs_hz)
-                    filters[ch] = [sos, signal.sosfilt_zi(sos) * u0]
-            self.nodes.append((name, NoiseSource(fs_hz, white, corner, 0.0, rng), offset, drift, filters))
+            self.sources.append((name, NoiseSource(fs_hz, white, corner, 0.0, rng), offset, drift))
         adc_white = _fig("adc.noise") / np.sqrt(fs_hz / 2)
         self.adc = {
             ch: (NoiseSource(fs_hz, adc_white, 0.0, 0.0, rng), rig["adc_offsets_V"][path or "v_adc"])
             for (ch, path), rng in zip(self.channels.items(), rngs[1 + len(nodes) :], strict=True)
         }
+        self._plan(*_network(rig, conditioning, integrator))
+        self._buffers: dict = {}  # (columns, k) -> deviates array of the last chunk's length
+        self._scratch: tuple | None = None
+
+    def _plan(self, points: dict, joins: dict, outputs: dict) -> None:
+        """The stage-by-stage sums (see the module's docstring) and their steady state.
+
+        Row 0 of every point carries the nodes' white parts, offsets and drifts. The 1/f shaping
+        filters (``self._pinks``: a filter; for each node it shapes, the gain on its deviates that
+        makes it that node's own; the point where it shapes the sum of its nodes' deviates, when
+        they all join there through constant gains; otherwise its row) shape either at that point,
+        into row 0, or, from the row of their own that carries their nodes' deviates through the
+        stages, the sum at each output. A point's value is the sum over its filters (one per pole;
+        None for constants) of ``(b0 + b1 z^-1) / (1 + a1 z^-1)`` applied to each of its terms (the
+        stage from the point before, each node's own response), term by term in a fixed order.
+        """
+        fs, static = self.fs_hz, self.static_K
+        local = {j: _first_order(joins[name][1], fs) for j, (name, *_) in enumerate(self.sources)}
+        pink_row = self._group_pinks(joins, local)
+        self._channel_point = {ch: None if path is None else outputs[path] for ch, path in self.channels.items()}
+        needed: set = set()
+        for point in {p for p in self._channel_point.values() if p is not None}:
+            while point is not None and point not in needed:
+                needed.add(point)
+                point = points[point][0]
+        steady: dict[str, float] = {}
+        live: dict[str, set] = {}
+        #: (point, its nodes, the filters shaping there, [(a1 or None, [terms (b0, b1, signal) by row],
+        #: state index)], rows) in signal order
+        self._points = []
+        self._states: list[list[np.ndarray]] = []  # [B's last sample, the pole's state] per (point, pole), by row
+        rest = {"one": 1.0, "dT": static, "white": 0.0, "shaped": 0.0}
+        for point in (p for p in points if p in needed):
+            before, stage = points[point]
+            here = [j for j, (name, *_) in enumerate(self.sources) if joins[name][0] == point]
+            shaping = [g for g, (_, _, at, _) in enumerate(self._pinks) if at == point]
+            live[point] = {0} | (live[before] if before is not None else set()) | {pink_row[j][0] for j in here
+                                                                                   if j in pink_row}  # fmt: skip
+            width = max(live[point]) + 1
+            terms: dict = {}  # a1 -> terms by row; a1 None: constants
+
+            def add(coefficients, row_signals, terms=terms, width=width):
+                b0, b1, a1 = coefficients
+                by_row = terms.setdefault(a1, [[] for _ in range(width)])
+                for r, signal_, k in row_signals:
+                    if k:
+                        by_row[r].append((k * b0, k * b1, signal_))
+
+            if before is not None:
+                add(_first_order(stage, fs), [(r, ("point", before, r), 1.0) for r in sorted(live[before])])
+            for j in here:
+                _, src, offset, drift = self.sources[j]
+                row_signals = [(0, ("white", j), src.sigma), (0, ("one",), offset), (0, ("dT",), drift)]
+                if j in pink_row:
+                    row_signals.append((pink_row[j][0], ("pink", j), pink_row[j][1]))
+                add(local[j], row_signals)
+            for g in shaping:
+                add((1.0, 0.0, None), [(0, ("shaped", g), 1.0)])
+            filters: list[tuple] = []  # (a1, terms by row, state index), a1 and index None for constants
+            steady[point] = 0.0
+            for a1, by_row in terms.items():
+                by_row = [_merged(t) for t in by_row]
+                a_rest, b_rest = (sum(t[i] * (steady[t[2][1]] if t[2][0] == "point" else rest[t[2][0]])
+                                      for t in by_row[0]) for i in (0, 1))  # fmt: skip
+                if a1 is None:
+                    filters.append((None, by_row, None))
+                    steady[point] += a_rest
+                    continue
+                y = (a_rest + b_rest) / (1.0 + a1)  # the pole's steady state with every term at rest
+                b_last, pole = np.zeros(width), np.zeros(width)
+                b_last[0], pole[0] = b_rest, -a1 * y
+                filters.append((a1, by_row, len(self._states)))
+                self._states.append([b_last, pole])
+                steady[point] += y
+            self._points.append((point, here, shaping, filters, width))
+        self._outputs = [p for p, *_ in self._points if p in set(self._channel_point.values())]
+        self._pink_zi = [np.zeros((len(sos), 2) if at is not None else (len(sos), len(self._outputs), 2))
+                         for sos, _, at, _ in self._pinks]  # fmt: skip
+
+    def _group_pinks(self, joins: dict, local: dict) -> dict[int, tuple[int, float]]:
+        """The 1/f shaping filters (``self._pinks``, see :meth:`_plan`) and the number of rows:
+        filters equal up to a gain are one; a filter shapes at the point where all its nodes join
+        through constant gains, else from a row of its own. Returns node -> (its row, its gain)
+        for the nodes shaped from a row."""
+        groups: list[tuple[np.ndarray, dict[int, float]]] = []
+        for j, (_, src, _, _) in enumerate(self.sources):
+            if src.sos is None:
+                continue
+            for sos, members in groups:
+                c = src.sos[0, 0] / sos[0, 0] if sos[0, 0] else np.nan
+                if (np.array_equal(sos[1:], src.sos[1:]) and np.array_equal(sos[0, 3:], src.sos[0, 3:])
+                        and np.allclose(src.sos[0, :3], c * sos[0, :3], rtol=1e-14, atol=0.0)):  # fmt: skip
+                    members[j] = float(c)
+                    break
+            else:
+                groups.append((src.sos, {j: 1.0}))
+        self._pinks: list[tuple[np.ndarray, dict[int, float], str | None, int | None]] = []
+        for sos, members in groups:
+            at = {joins[self.sources[j][0]][0] for j in members}
+            if len(at) == 1 and all(local[j][2] is None for j in members):
+                self._pinks.append((sos, {j: local[j][0] * c for j, c in members.items()}, at.pop(), None))
+            else:
+                self._pinks.append((sos, members, None, 1 + sum(r is not None for *_, r in self._pinks)))
+        self._rows = 1 + sum(r is not None for *_, r in self._pinks)
+        return {j: (r, members[j]) for _, members, _, r in self._pinks if r is not None for j in members}
+
+    def _deviates(self, here: list[int], n: int) -> dict[int, np.ndarray]:
+        """The next ``n`` deviates of the nodes ``here``, into arrays kept from chunk to chunk."""
+        out: dict[int, np.ndarray] = {}
+        used: dict[int, int] = {}
+        for j in here:
+            src = self.sources[j][1]
+            k = used[src.columns] = used.get(src.columns, -1) + 1
+            buf = self._buffers.get((src.columns, k))
+            if buf is None or len(buf) != n:
+                buf = self._buffers[(src.columns, k)] = np.empty((n, src.columns))
+            out[j] = src.deviates(n, out=buf)
+        return out
+
+    def _work(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Scratch arrays for a chunk of ``n`` samples: the terms' sums (rows, n) twice, and one row."""
+        if self._scratch is None or self._scratch[2].shape[0] != n:
+            self._scratch = (np.empty((self._rows, n)), np.empty((self._rows, n)), np.empty(n))
+        return self._scratch
 
     def temperature(self, t_s: np.ndarray) -> np.ndarray:
-        """The board's temperature over the calibration's at times ``t_s`` (s), K (advances the walk)."""
+        """The board's temperature over the calibration's at times ``t_s`` (s), K (advances the walk).
+
+        Parameters
+        ----------
+        t_s : numpy.ndarray
+            Consecutive DAQ instants, s.
+
+        Returns
+        -------
+        numpy.ndarray
+            The temperature difference, K, at each instant.
+        """
         warm = self.warmup_K * -np.expm1(-np.asarray(t_s, dtype=float) / WARMUP_TAU_S)
         return self.static_K + warm + self.walk(len(t_s))
 
     def __call__(self, t_s: np.ndarray) -> dict[str, np.ndarray]:
         """The voltage added to each ADC channel at the DAQ instants ``t_s`` (consecutive), V."""
         n = len(t_s)
+        if n == 0:
+            return {ch: np.zeros(0) for ch in self.channels}
         dT = self.temperature(t_s)
         out = {ch: source(n) + offset for ch, (source, offset) in self.adc.items()}
-        for _, source, offset, drift, filters in self.nodes:
-            u = source(n) + offset + drift * dT
-            for ch, f in filters.items():
-                y, f[1] = signal.sosfilt(f[0], u, zi=f[1])
-                out[ch] += y
+        values: dict[str, np.ndarray] = {}
+        sums, delayed, tmp = self._work(n)
+        for point, here, shaping, filters, width in self._points:
+            z = self._deviates(here, n)
+            shaped = {}
+            for g in shaping:  # the 1/f parts of nodes joining here through gains: summed, then shaped once
+                sos, gains, _, _ = self._pinks[g]
+                x = np.empty(n)
+                _accumulate(x, [(k, z[j][:, 1]) for j, k in gains.items()], tmp)
+                shaped[g], self._pink_zi[g] = signal.sosfilt(sos, x, zi=self._pink_zi[g])
+
+            def signal_of(s, z=z, shaped=shaped):
+                kind = s[0]
+                if kind == "point":
+                    return values[s[1]][s[2]]
+                if kind in ("white", "pink"):
+                    return z[s[1]][:, 0 if kind == "white" else 1]
+                if kind == "shaped":
+                    return shaped[s[1]]
+                return dT if kind == "dT" else None
+
+            value = np.zeros((width, n))
+            for a1, by_row, index in filters:
+                if a1 is None:
+                    y = np.empty((width, n))
+                    for r, terms in enumerate(by_row):
+                        _accumulate(y[r], [(b0, signal_of(s)) for b0, _, s in terms], tmp)
+                else:  # (b0 + b1 z^-1) of every term, added up, then the pole
+                    a, b = sums[:width], delayed[:width]
+                    for r, terms in enumerate(by_row):
+                        _accumulate_pair(a[r], b[r], [(b0, b1, signal_of(s)) for b0, b1, s in terms], tmp)
+                    b_last, pole = self._states[index]
+                    a[:, 1:] += b[:, :-1]
+                    a[:, 0] += b_last
+                    y, zf = signal.lfilter([1.0], [1.0, a1], a, axis=-1, zi=pole[:, None])
+                    self._states[index] = [b[:, -1].copy(), zf[:, 0]]
+                value = value + y
+            values[point] = value
+        total = {p: values[p][0] for p in self._outputs}
+        for g, (sos, _, at, row) in enumerate(self._pinks):
+            if at is None:  # shaped at each output from its own row
+                assert row is not None  # a filter not shaped at a point has a row
+                inputs = np.stack([values[p][row] if row < len(values[p]) else np.zeros(n) for p in self._outputs])
+                shaped_out, self._pink_zi[g] = signal.sosfilt(sos, inputs, zi=self._pink_zi[g])
+                total = {p: total[p] + shaped_out[i] for i, p in enumerate(self._outputs)}
+        for ch, p in self._channel_point.items():
+            if p is not None:
+                out[ch] += total[p]
         return out
 
     def state(self) -> str:
         """Every generator's and filter's state, as JSON."""
         return json.dumps({
             "walk": self.walk.state(),
-            "nodes": [[s.state(), {ch: f[1].tolist() for ch, f in fs.items()}] for _, s, _, _, fs in self.nodes],
+            "sources": [s.state() for _, s, _, _ in self.sources],
             "adc": {ch: s.state() for ch, (s, _) in self.adc.items()},
+            "stages": [[b.tolist(), p.tolist()] for b, p in self._states],
+            "pink": [zi.tolist() for zi in self._pink_zi],
         })  # fmt: skip
 
     def set_state(self, text: str) -> None:
-        """Continue from :meth:`state`; a ValueError if it is not this rig's."""
+        """Continue from :meth:`state`; a ValueError if it is not this rig's.
+
+        Parameters
+        ----------
+        text : str
+            The JSON text :meth:`state` returned.
+        """
         state = json.loads(text)
-        if len(state["nodes"]) != len(self.nodes) or set(state["adc"]) != set(self.adc):
+        try:
+            fits = [len(state["sources"]), set(state["adc"]), len(state["stages"]), len(state["pink"])] == [
+                len(self.sources), set(self.adc), len(self._states), len(self._pink_zi)]  # fmt: skip
+        except (TypeError, KeyError):
+            fits = False
+        if not fits:
             raise ValueError("its rig noise state is not this rig's")
         self.walk.set_state(state["walk"])
-        for (_, source, _, _, filters), (s, zi) in zip(self.nodes, state["nodes"], strict=True):
+        for (_, source, _, _), s in zip(self.sources, state["sources"], strict=True):
             source.set_state(s)
-            for ch, f in filters.items():
-                f[1] = np.array(zi[ch], dtype=float).reshape(f[1].shape)
+        self._states = [[np.array(b, dtype=float).reshape(old[0].shape), np.array(p, dtype=float).reshape(old[1].shape)]
+                        for (b, p), old in zip(state["stages"], self._states, strict=True)]  # fmt: skip
+        self._pink_zi = [np.array(zi, dtype=float).reshape(old.shape) for zi, old in zip(state["pink"], self._pink_zi,
+                                                                                        strict=True)]  # fmt: skip
         for ch, (source, _) in self.adc.items():
             source.set_state(state["adc"][ch])

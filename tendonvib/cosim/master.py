@@ -42,11 +42,14 @@ from tendonvib import interrupts, provenance
 from tendonvib.channels import Channels
 from tendonvib.checks import boolean, real
 from tendonvib.cosim import daq
+from tendonvib.cosim.blocks import Controller
 from tendonvib.cosim.events import check_coupling, event_tables
 from tendonvib.cosim.plan import Plan, plan
 from tendonvib.cosim.recorder import Recorder
 from tendonvib.cosim.system import System
 from tendonvib.errors import ConfigError, OutputError, SaturationWarning, SimulationError
+
+__all__ = ["simulate"]
 
 CHUNK_S = 1.0  # simulated seconds per open-loop chunk
 
@@ -98,7 +101,9 @@ class DaqLoop:
         for b in p.sources:
             outputs[b] = p.blocks[b].process(t, self._inputs(b, outputs, {}, {}))
         for b in p.controllers:
-            outputs[b] = dict(p.blocks[b].command(t))
+            controller = p.blocks[b]
+            assert isinstance(controller, Controller)  # as the plan found the controllers
+            outputs[b] = dict(controller.command(t))
         applied = self._applied(outputs, len(k))
         noise = None
         if len(p.noise_sigma):
@@ -224,6 +229,7 @@ def _rig_noise(p: Plan):
     from tendonvib.cosim.rig import start_values
 
     s = p.system
+    assert s.rig is not None  # a drawn rig
     values = {
         spec.fmu: start_values(spec.fmu) | spec.parameters
         for spec in s.components.values()
@@ -233,7 +239,7 @@ def _rig_noise(p: Plan):
     channels = {}
     for ch, ep in p.wiring.adc_channels.items():
         fmu = s.components[ep.component].fmu
-        channels[ch] = ep.port if ep.port in outputs.get(fmu, ()) else None
+        channels[ch] = ep.port if fmu is not None and ep.port in outputs.get(fmu, ()) else None
     return RigNoise(s.rig, channels, values.get(CONDITIONING), values.get(INTEGRATOR), s.daq_rate_hz, s.seed)
 
 
@@ -428,13 +434,14 @@ def _run(p: Plan, engine: str, recorder: Recorder | None, keep: bool, progress: 
     changes: dict[int, list] = {}
     for k_change, values in p.changes:
         changes[k_change] = changes.get(k_change, []) + values
-    kept = {name: [] for name in p.record_units}
+    kept: dict[str, list] = {name: [] for name in p.record_units}
     with ExitStack() as stack:
         stack.enter_context(interrupts.deferred())
         eng = stack.enter_context(p.make_engine(engine))
         loop = DaqLoop(p, eng)
-        resuming = recorder is not None and recorder.checkpoint
-        start = loop.restore(recorder.checkpoint, recorder.partial) if resuming else 0
+        start = 0
+        if recorder is not None and recorder.checkpoint:  # resuming
+            start = loop.restore(recorder.checkpoint, recorder.partial)
         for k_change in sorted(k for k in changes if k < start):  # a resumed run: the changes already made
             eng.set_parameters(changes[k_change])
         bar = _progress_bar(stack, s, start / s.daq_rate_hz) if progress else None

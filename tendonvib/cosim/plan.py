@@ -22,10 +22,28 @@ from tendonvib.cosim.fmu_component import FMUComponent
 from tendonvib.cosim.system import DAQ_PARTS, Endpoint, System
 from tendonvib.errors import ConfigError
 
+__all__ = ["Plan", "Wiring", "plan"]
+
 
 @dataclass
 class Wiring:
-    """The connections sorted by what they join."""
+    """The connections sorted by what they join.
+
+    Parameters
+    ----------
+    links : list of tuple
+        FMU-to-FMU connections ``(source FMU index, output VR, target FMU index, input VR)``.
+    dac_driver : dict of str to Endpoint
+        DAC channel -> the block output driving it.
+    dac_targets : list of tuple
+        ``(FMU index, input VR, DAC channel)`` for each FMU input a DAC channel drives.
+    adc_channels : dict of str to Endpoint
+        ADC channel -> the FMU output it samples.
+    encoder_channels : dict of str to Endpoint
+        Encoder channel -> the FMU output (a position, m) it counts.
+    block_inputs : dict
+        Block name -> its input port -> the endpoint feeding it (``adc``, ``encoder`` or a block).
+    """
 
     links: list[tuple[int, int, int, int]] = field(default_factory=list)  # (src fmu, vr, dst fmu, vr)
     dac_driver: dict[str, Endpoint] = field(default_factory=dict)  # DAC channel -> block output
@@ -37,7 +55,39 @@ class Wiring:
 
 @dataclass
 class Plan:
-    """A checked, ready-to-run system."""
+    """A checked, ready-to-run system.
+
+    Parameters
+    ----------
+    system : System
+        The system described.
+    fmus : list of FMUComponent
+        Its FMUs, in stepping order.
+    blocks : dict of str to Block
+        Its blocks by name.
+    wiring : Wiring
+        Its connections.
+    block_order : list of str
+        The blocks in order of dependence.
+    sources : list of str
+        Blocks fed by no measurement, run before the physics of each chunk.
+    controllers : list of str
+        Blocks closing a loop through the DAC (:class:`~tendonvib.cosim.blocks.Controller`).
+    latency : int
+        DAQ periods per chunk of a closed loop (the smallest controller latency; 1 without one).
+    dac_channels : list of str
+        The DAC channels, sorted.
+    probes : list of Endpoint
+        The FMU outputs sampled at the DAQ instants.
+    noise_sigma : numpy.ndarray
+        Standard deviation of each noisy input per physics step, in the input's unit.
+    record_units : dict of str to str
+        Recorded channel -> unit, ``time_s`` first.
+    coupled : Coupled
+        The FMUs' coupling, for the engines.
+    changes : list of tuple
+        Parameter changes: ``(first DAQ instant, [(FMU index, value reference, value)])``.
+    """
 
     system: System
     fmus: list[FMUComponent]
@@ -59,7 +109,23 @@ class Plan:
         return bool(self.controllers)
 
     def make_engine(self, engine: str = "compiled"):
-        """The physics engine: ``"compiled"`` (the C core) or ``"fmpy"`` (per step, in Python)."""
+        """The physics engine: ``"compiled"`` (the C core) or ``"fmpy"`` (per step, in Python).
+
+        Parameters
+        ----------
+        engine : str
+            ``"compiled"`` or ``"fmpy"``.
+
+        Returns
+        -------
+        CEngine or FMPyEngine
+            Not started: use it as a context manager.
+
+        Raises
+        ------
+        ConfigError
+            For an unknown engine.
+        """
         from tendonvib.cosim.compiled_engine import CEngine
         from tendonvib.cosim.fmpy_engine import FMPyEngine
 
@@ -110,12 +176,16 @@ def _components(system: System) -> tuple[list[FMUComponent], dict[str, Block]]:
     fmus = []
     for name, spec in system.components.items():
         if spec.is_fmu:
-            path = Path(spec.fmu_file) if spec.fmu_file else build_fmu(spec.fmu)
+            if spec.fmu_file:
+                path = Path(spec.fmu_file)
+            else:
+                assert spec.fmu is not None  # parse_system: an FMU has fmu or fmu_file
+                path = build_fmu(spec.fmu)
             fmus.append(FMUComponent(name, path, spec.parameters))
     blocks = {
         name: make_block(name, spec.block, system.daq_rate_hz, _resolved(name, spec.options, fmus))
         for name, spec in system.components.items()
-        if not spec.is_fmu
+        if spec.block is not None  # not is_fmu
     }
     return fmus, blocks
 
@@ -198,7 +268,8 @@ def _block_structure(blocks: dict[str, Block], w: Wiring) -> tuple[list[str], li
     """Topological block order, the command blocks (sources, not fed by measurements), the
     controllers (closing a loop through the DAC), and the loop's chunk length in DAQ periods
     (the smallest controller latency; 1 without a loop)."""
-    order, state = [], {}
+    order: list[str] = []
+    state: dict[str, int] = {}  # 1 while visited, 2 when placed
 
     def visit(b: str) -> None:
         if state.get(b) == 1:
@@ -259,7 +330,8 @@ def _probes_and_record(system: System, idx: _Index, w: Wiring, dac_channels) -> 
 
 
 def _noise(system: System, idx: _Index, w: Wiring) -> tuple[list[tuple[int, int, int]], np.ndarray]:
-    targets, sigma = [], []
+    targets: list[tuple[int, int, int]] = []
+    sigma: list[float] = []
     link_dsts = {(dst, dst_vr) for _, _, dst, dst_vr in w.links}
     for ep, density in system.noise.items():
         if idx.kind(ep) != "fmu":
@@ -353,6 +425,16 @@ def _changes(system: System, fmus: list[FMUComponent]) -> list[tuple[int, list[t
 
 def plan(system: System) -> Plan:
     """Check a system completely, before anything runs or is written.
+
+    Parameters
+    ----------
+    system : System
+        From :func:`tendonvib.cosim.system.load_system` or :func:`~tendonvib.cosim.system.parse_system`.
+
+    Returns
+    -------
+    Plan
+        The wired, checked system, with its FMUs built or read.
 
     Raises
     ------

@@ -47,6 +47,8 @@ from tendonvib.cosim.events import COUNT_SUFFIX, columns_of, event_kinds, event_
 from tendonvib.errors import OutputError
 from tendonvib.files import check_output, os_reason, output_lock
 
+__all__ = ["Recorder", "config_difference", "read_run"]
+
 #: Root attributes that must agree for a partial file to be resumed by the same run.
 SAME_RUN = ("config", "fmu_sha256", "seed")
 CHUNK = 65536  # samples per HDF5 chunk and per write
@@ -66,7 +68,27 @@ def resuming_path(path: Path) -> Path:
 
 def config_difference(key: str, stored, wanted) -> str:
     """What differs between a partial file's ``key`` attribute and this run's: for the
-    configuration, the first dotted setting that differs and both values."""
+    configuration, the first dotted setting that differs and both values.
+
+    Parameters
+    ----------
+    key : str
+        The root attribute (one of ``SAME_RUN``).
+    stored
+        The partial file's value (JSON text for ``config``).
+    wanted
+        This run's value (a dict for ``config``).
+
+    Returns
+    -------
+    str
+        What differs, for a message.
+
+    Examples
+    --------
+    >>> config_difference("config", '{"daq": {"rate_hz": 500}}', {"daq": {"rate_hz": 1000}})
+    'daq.rate_hz is 500 there and 1000 here'
+    """
     if key != "config":
         return f"{key} differs"
     try:
@@ -201,7 +223,7 @@ class Recorder:
         self._pending_rows = 0
         self.checkpoint: dict | None = None
         self._start_rows = 0  # the checkpoint a resumed run started from
-        self._file = None
+        self._file: h5py.File | None = None
         self._lock = ExitStack()
         try:
             self._lock.enter_context(output_lock(self.path))
@@ -307,13 +329,27 @@ class Recorder:
 
     def save_checkpoint(self, arrays: dict, attrs: dict) -> None:
         """Store the run's state (nested dict of arrays, and scalar/JSON attributes) with the rows
-        written so far, and flush. The new checkpoint replaces the old one only once it is written."""
+        written so far, and flush. The new checkpoint replaces the old one only once it is written.
+
+        Parameters
+        ----------
+        arrays : dict
+            Nested dict of arrays, stored as groups and datasets.
+        attrs : dict
+            Scalar or JSON-text attributes of the checkpoint.
+
+        Raises
+        ------
+        OutputError
+            If the file cannot be written (a full disk).
+        """
         self._write()
         self._guarded(self._save_checkpoint, arrays, attrs)
         self.checkpoint = {"rows": self.rows}
 
     def _save_checkpoint(self, arrays: dict, attrs: dict) -> None:
         f = self._file
+        assert f is not None  # open until close()
         if "checkpoint.new" in f:
             del f["checkpoint.new"]
         group = f.create_group("checkpoint.new")
@@ -329,7 +365,18 @@ class Recorder:
         f.flush()
 
     def append(self, block: dict[str, np.ndarray]) -> None:
-        """Append equal-length arrays, one per channel; they reach the disk in whole chunks."""
+        """Append equal-length arrays, one per channel; they reach the disk in whole chunks.
+
+        Parameters
+        ----------
+        block : dict of str to numpy.ndarray
+            Channel -> samples (every channel of ``units``), in the channel's unit.
+
+        Raises
+        ------
+        OutputError
+            If the file cannot be written (a full disk).
+        """
         self._pending.append({name: np.asarray(block[name], dtype=float) for name in self.units})
         self._pending_rows += len(next(iter(block.values())))
         if self._pending_rows >= CHUNK:
@@ -348,6 +395,7 @@ class Recorder:
         self._pending_rows = rest
 
     def _write_rows(self, data: dict[str, np.ndarray], n: int) -> None:
+        assert self._file is not None  # open until close()
         group = self._file["channels"]
         for name in self.units:
             ds = group[name]
@@ -357,6 +405,7 @@ class Recorder:
 
     def _finish(self, attrs: dict) -> None:
         f = self._file
+        assert f is not None  # open until close()
         for key in CHECKPOINTS:
             if key in f:
                 del f[key]
@@ -367,7 +416,25 @@ class Recorder:
         f.close()
 
     def close(self, force: bool = False, attrs: dict | None = None) -> Path:
-        """Add the run's closing ``attrs``, mark complete, close and rename into place."""
+        """Add the run's closing ``attrs``, mark complete, close and rename into place.
+
+        Parameters
+        ----------
+        force : bool
+            Replace a result file that appeared while the run was written.
+        attrs : dict, optional
+            Root attributes to add; dicts and lists are stored as JSON.
+
+        Returns
+        -------
+        Path
+            The result file.
+
+        Raises
+        ------
+        OutputError
+            If the file cannot be written, does not read back whole, or its place is taken.
+        """
         self._write()
         self._guarded(self._finish, attrs or {})
         try:
@@ -405,6 +472,11 @@ class Recorder:
         ``"error"`` (anything else). A new run keeps its partial file when interrupted or stopped
         by a write error after a checkpoint that reads back; a resumed run keeps the partial file
         as it was, or, when interrupted after a later checkpoint, its copy in its place.
+
+        Parameters
+        ----------
+        why : str
+            ``"interrupted"``, ``"io"`` or ``"error"``.
         """
         with contextlib.redirect_stderr(io.StringIO()), contextlib.suppress(Exception):
             if self._file is not None:  # closing a file whose disk is full can fail
@@ -488,7 +560,24 @@ def _read_events(f: h5py.File) -> dict:
 
 
 def read_run(path: Path | str) -> Channels:
-    """Read a result file written by :class:`Recorder` (``tendonvib run``) as :class:`~tendonvib.channels.Channels`."""
+    """Read a result file written by :class:`Recorder` (``tendonvib run``) as :class:`~tendonvib.channels.Channels`.
+
+    Parameters
+    ----------
+    path : path
+        The HDF5 result file.
+
+    Returns
+    -------
+    Channels
+        Its channels with their units, and its root attributes (JSON ones decoded), with
+        ``events`` when it holds events tables (:mod:`tendonvib.cosim.events`).
+
+    Raises
+    ------
+    OutputError
+        If the file does not exist, is not a readable run file, or is damaged.
+    """
     path = Path(path)
     if not path.is_file():
         raise OutputError(f"result file {path} " + ("is a folder" if path.is_dir() else "does not exist"))

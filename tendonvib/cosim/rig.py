@@ -44,6 +44,7 @@ from __future__ import annotations
 import inspect
 from dataclasses import dataclass, field, replace
 from functools import cache
+from typing import Any
 
 import numpy as np
 
@@ -96,6 +97,25 @@ def sos_response(sos: np.ndarray, f_hz, fs_hz: float) -> np.ndarray:
     Each section is expanded around z = 1 (``w = 1/z - 1 = expm1(-j w T)``), which keeps full
     precision at the low ``w T`` of a 20 kHz loop, where the naive polynomial in z (as
     ``scipy.signal.sosfreqz`` evaluates it) loses up to 7 digits to cancellation.
+
+    Parameters
+    ----------
+    sos : array_like
+        Second-order sections ``[b0, b1, b2, a0, a1, a2]``, one per row.
+    f_hz : array_like
+        Frequencies, Hz.
+    fs_hz : float
+        Sampling rate of the sections, Hz.
+
+    Returns
+    -------
+    numpy.ndarray
+        The complex response at each frequency.
+
+    Examples
+    --------
+    >>> complex(sos_response([[1.0, 1.0, 0.0, 2.0, 0.0, 0.0]], 0.0, 1000.0))
+    (1+0j)
     """
     w = np.expm1(-2j * np.pi * np.asarray(f_hz, dtype=float) / fs_hz)[..., None]
     b0, b1, b2, a0, a1, a2 = np.asarray(sos, dtype=float).T
@@ -108,7 +128,7 @@ def sos_response(sos: np.ndarray, f_hz, fs_hz: float) -> np.ndarray:
 class MeasurementChain:
     """A known response ``H(s) D(z)`` from a displacement to a recorded quantity.
 
-    Attributes
+    Parameters
     ----------
     name : str
         The path (``"analog"``, ``"digital"``, ...; ``"acceleration"`` for an accelerometer's s^2).
@@ -138,23 +158,77 @@ class MeasurementChain:
         return "; ".join(dict.fromkeys(self.provenance.values()))
 
     def continuous(self, f_hz) -> np.ndarray:
-        """H(j 2 pi f), complex."""
+        """H(j 2 pi f), complex.
+
+        Parameters
+        ----------
+        f_hz : array_like
+            Frequencies, Hz.
+
+        Returns
+        -------
+        numpy.ndarray
+            The continuous part's response, of ``f_hz``'s shape.
+
+        Examples
+        --------
+        >>> complex(MeasurementChain("gain", (2.0,), (1.0,)).continuous(10.0))
+        (2+0j)
+        """
         s = 2j * np.pi * np.asarray(f_hz, dtype=float)
         return np.polyval(self.num, s) / np.polyval(self.den, s)
 
     def discrete(self, f_hz) -> np.ndarray:
-        """D(exp(j 2 pi f / fs)), complex (1 without a discrete part)."""
+        """D(exp(j 2 pi f / fs)), complex (1 without a discrete part).
+
+        Parameters
+        ----------
+        f_hz : array_like
+            Frequencies, Hz.
+
+        Returns
+        -------
+        numpy.ndarray
+            The discrete part's response, of ``f_hz``'s shape.
+        """
         f = np.asarray(f_hz, dtype=float)
         if self.sos is None:
             return np.ones(f.shape, dtype=complex)
+        assert self.fs_hz is not None  # the sections are at fs_hz
         return sos_response(self.sos, f, self.fs_hz)
 
     def response(self, f_hz) -> np.ndarray:
-        """H(j 2 pi f) D(exp(j 2 pi f / fs)): the chain for a band-limited signal."""
+        """H(j 2 pi f) D(exp(j 2 pi f / fs)): the chain for a band-limited signal.
+
+        Parameters
+        ----------
+        f_hz : array_like
+            Frequencies, Hz.
+
+        Returns
+        -------
+        numpy.ndarray
+            The chain's complex response, of ``f_hz``'s shape.
+        """
         return self.continuous(f_hz) * self.discrete(f_hz)
 
     def scaled(self, factor: float, name: str, where: str) -> MeasurementChain:
-        """The chain times a scale factor ``factor``, listed as parameter ``name`` from ``where``."""
+        """The chain times a scale factor ``factor``, listed as parameter ``name`` from ``where``.
+
+        Parameters
+        ----------
+        factor : float
+            The scale factor (multiplies ``num``).
+        name : str
+            Its name in ``parameters``.
+        where : str
+            Its provenance.
+
+        Returns
+        -------
+        MeasurementChain
+            A new chain.
+        """
         return replace(
             self,
             num=tuple(np.asarray(self.num) * factor),
@@ -164,7 +238,7 @@ class MeasurementChain:
 
     def describe(self) -> dict:
         """For the JSON report."""
-        out = {"name": self.name, "source": self.source, "parameters": dict(self.parameters)}
+        out: dict[str, Any] = {"name": self.name, "source": self.source, "parameters": dict(self.parameters)}
         out["provenance"] = dict(self.provenance)
         if self.sos is not None:
             out["fs_hz"] = self.fs_hz
@@ -173,7 +247,23 @@ class MeasurementChain:
 
 @dataclass(frozen=True)
 class Record:
-    """A recorded channel: ``scale`` times the path's output (None: not the sensing path), from ``source``."""
+    """A recorded channel: ``scale`` times the path's output (None: not the sensing path), from ``source``.
+
+    Parameters
+    ----------
+    name : str
+        The channel, as ``[record]`` names it.
+    source : str
+        Its source endpoint, ``component.port``.
+    path : str or None
+        The sensing path it records.
+    scale : float
+        Channel unit per unit of the path's output.
+    unit : str
+        The channel's unit.
+    provenance : str
+        Where the scale came from.
+    """
 
     name: str
     source: str
@@ -210,7 +300,18 @@ def _declared(model: str) -> dict[str, _Declared]:
 
 
 def start_values(model: str) -> dict[str, float]:
-    """The parameters' start values of a model's FMU (built or taken from the cache)."""
+    """The parameters' start values of a model's FMU (built or taken from the cache).
+
+    Parameters
+    ----------
+    model : str
+        Modelica class path (``Vibrator.Conditioning``).
+
+    Returns
+    -------
+    dict of str to float
+        Parameter -> start value, SI units.
+    """
     return {name: d.start for name, d in _declared(model).items()}
 
 
@@ -365,13 +466,15 @@ class Rig:
             raise ConfigError(f"the run's DAQ rate {system.daq_rate_hz:g} Hz differs from the recording's {fs_hz:g} Hz")
         names = {model: _only(system, model) for model in (CONDITIONING, INTEGRATOR)}
         _unchanged(system, names.values())
-        values, provenance = {}, {}
+        values: dict[str, float] = {}
+        provenance: dict[str, str] = {}
         for model, prefix in ((CONDITIONING, "conditioning"), (INTEGRATOR, "integrator")):
             name = names[model]
             overrides = _known(system, name, drawn) if name else None
             v, p = _component(model, prefix, overrides, f"components.{name}.parameters", where)
             values, provenance = values | v, provenance | p
             if drawn and name:
+                assert system.rig is not None  # drawn: the configuration's rig is a seed
                 applied = system.rig["applied"]
                 provenance |= {f"{prefix}.{k.split('.', 1)[1]}": f"drawn, seed {system.rig['seed']}" for k in applied
                                if k.split(".", 1)[0] == name}  # fmt: skip
@@ -386,7 +489,18 @@ class Rig:
     # -- what it answers --
 
     def part(self, name: str) -> dict[str, float]:
-        """The values of one part (``conditioning``, ``integrator``, ``digital``, ``daq``) by their own names."""
+        """The values of one part (``conditioning``, ``integrator``, ``digital``, ``daq``) by their own names.
+
+        Parameters
+        ----------
+        name : str
+            The part.
+
+        Returns
+        -------
+        dict of str to float
+            Its values without the ``<part>.`` prefix, SI units.
+        """
         return _part(self.values, name)
 
     @property
@@ -399,7 +513,7 @@ class Rig:
         if "daq.rate_hz" not in self.values:
             raise ConfigError("the digital path needs the DAQ rate (give the recording's sampling rate)")
         v = self.values
-        return double_integrator_sos(v["daq.rate_hz"], v["digital.order"], v["digital.fc_hz"])
+        return double_integrator_sos(v["daq.rate_hz"], int(v["digital.order"]), v["digital.fc_hz"])
 
     def path(self, kind: str) -> MeasurementChain:
         """The response of a path from the cone displacement to its output (Fig. 1(c)).
@@ -437,7 +551,23 @@ class Rig:
         return self._chain(kind, num, den, keys, self.integrator_sos())
 
     def record(self, name: str) -> Record:
-        """A recorded channel, or a :class:`ConfigError` naming the recorded ones."""
+        """A recorded channel, or a :class:`ConfigError` naming the recorded ones.
+
+        Parameters
+        ----------
+        name : str
+            The channel, as ``[record]`` names it.
+
+        Returns
+        -------
+        Record
+            The channel.
+
+        Raises
+        ------
+        ConfigError
+            If no channel has the name (with the nearest one).
+        """
         if name not in self.records:
             known = ", ".join(self.records) or "none"
             raise ConfigError(f"no recorded channel {name!r}{suggestion(name, self.records)} (recorded: {known})")
@@ -445,7 +575,23 @@ class Rig:
 
     def calibration(self, name: str) -> dict[str, float]:
         """A recorded channel's scale factors: ``scale`` (channel unit per unit of its path's
-        output) and, for the ADC's acceleration and the digital path, ``sensitivity_V_per_mps2``."""
+        output) and, for the ADC's acceleration and the digital path, ``sensitivity_V_per_mps2``.
+
+        Parameters
+        ----------
+        name : str
+            The channel, as ``[record]`` names it.
+
+        Returns
+        -------
+        dict of str to float
+            ``scale`` and, where it applies, ``sensitivity_V_per_mps2`` (V per m/s^2).
+
+        Raises
+        ------
+        ConfigError
+            If no channel has the name.
+        """
         record = self.record(name)
         out = {"scale": record.scale}
         if record.path in ("adc_acceleration", "digital"):
@@ -608,7 +754,9 @@ def _record(system: System, spec, names: dict, block: str | None, where: str) ->
     elif source == Endpoint(str(names[CONDITIONING]), "v_adc"):
         path = "adc"
     elif block is not None and source.component == block:
-        displacement = INTEGRATING_BLOCKS[system.components[block].block]
+        kind = system.components[block].block
+        assert kind is not None  # an integrating block (_integrating_block)
+        displacement = INTEGRATING_BLOCKS[kind]
         path = {"acc": "adc_acceleration", displacement: "digital"}.get(source.port)
     elif source.port == "x_cone" and source.component in system.components:
         path = "cone" if system.components[source.component].is_fmu else None

@@ -62,6 +62,19 @@ from tendonvib.cosim.system import Endpoint, System, load_system
 from tendonvib.errors import ConfigError, FMUError, OutputError
 from tendonvib.files import atomic_output, check_output, os_reason
 
+__all__ = [
+    "ANNOTATION",
+    "OSP_NS",
+    "SSC_NS",
+    "SSD_NAME",
+    "SSD_NS",
+    "SSV_NS",
+    "export_package",
+    "load_package",
+    "package_config",
+    "validate_package",
+]
+
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
@@ -182,7 +195,7 @@ def _connectors(parent, comp) -> set[str]:
 
 def _units(parent, tag_ns: str, used: set[str], fmus) -> None:
     """``<Units>`` with the SI base-unit exponents each FMU's UnitDefinitions give."""
-    known = {}
+    known: dict = {}  # unit name -> the FMU's BaseUnit
     for comp in fmus:
         for unit in comp.model_description.unitDefinitions:
             known.setdefault(unit.name, unit.baseUnit)
@@ -236,7 +249,10 @@ def _daq_links(system: System, block_ports: dict[str, dict[str, str]]) -> list[t
     """The paths through the DAQ from and to the blocks that are FMUs (``block_ports``: each such
     block's ports -> its FMU's variables) as direct connections ``(start, connector, end, connector)``:
     block -> dac -> FMU input, and FMU output -> adc -> block."""
-    drivers, targets, sources, readers = {}, {}, {}, {}
+    drivers: dict[str, Endpoint] = {}
+    targets: dict[str, list[Endpoint]] = {}
+    sources: dict[str, Endpoint] = {}
+    readers: dict[str, list[Endpoint]] = {}
     for src, dst in system.connections:
         if dst.component == "dac":
             drivers[dst.port] = src
@@ -252,10 +268,10 @@ def _daq_links(system: System, block_ports: dict[str, dict[str, str]]) -> list[t
             for dst in targets.get(channel, []):
                 links.append((src.component, block_ports[src.component][src.port], dst.component, dst.port))
     for channel, dsts in readers.items():
-        src = sources.get(channel)
+        source = sources.get(channel)
         for dst in dsts:
-            if dst.component in block_ports and src is not None:
-                links.append((src.component, src.port, dst.component, block_ports[dst.component][dst.port]))
+            if dst.component in block_ports and source is not None:
+                links.append((source.component, source.port, dst.component, block_ports[dst.component][dst.port]))
     return links
 
 
@@ -354,6 +370,13 @@ def export_package(
         The package, ending in ``.ssp``; an existing file is replaced only with ``force``.
     overrides, duration_s
         As :func:`~tendonvib.cosim.system.load_system` (``tendonvib export-ssp --set``, ``--duration``).
+    force : bool
+        Replace an existing ``out``.
+
+    Returns
+    -------
+    Path
+        The package written.
 
     Raises
     ------
@@ -630,6 +653,11 @@ def _merged(annotated: list, links: list[str], fmu_names: set[str]) -> list[str]
 def package_config(path: Path | str) -> tuple[dict, dict[str, Path]]:
     """The system configuration an SSP package describes, and the FMU file of each component.
 
+    Parameters
+    ----------
+    path : path
+        The ``.ssp`` package.
+
     Returns
     -------
     (dict, dict)
@@ -637,6 +665,11 @@ def package_config(path: Path | str) -> tuple[dict, dict[str, Path]]:
         Modelica class where the package names one, their parameters from the package's
         parameter sets), and ``{component: FMU path}`` (the package's FMUs, stored in the cache
         by SHA-256).
+
+    Raises
+    ------
+    ConfigError
+        If the package or its SSD, parameter sets or annotation cannot be read as a system.
     """
     path = Path(path)
     with _open_package(path) as archive:
@@ -677,6 +710,25 @@ def load_package(path: Path | str, overrides: list[str] | None = None, duration_
     (``tendonvib run rig.ssp --set ... --duration ...``). The system's configuration is what
     :func:`package_config` gives; a component named by its Modelica class runs the package's
     FMU (``fmu_file``), not one built from the library.
+
+    Parameters
+    ----------
+    path : path
+        The ``.ssp`` package.
+    overrides : list of str, optional
+        ``dotted.path=VALUE`` settings.
+    duration_s : float, optional
+        Replaces the system's duration, s.
+
+    Returns
+    -------
+    System
+        The system, for :func:`tendonvib.cosim.master.simulate`.
+
+    Raises
+    ------
+    ConfigError
+        If the package cannot be read as a system, or a setting is refused.
     """
     config, fmus = package_config(path)
     system = load_system(config, overrides, duration_s)
@@ -705,6 +757,11 @@ def _schema(kind: str) -> etree.XMLSchema:
 def validate_package(path: Path | str) -> list[str]:
     """Check every ``.ssd`` and ``.ssv`` file of a package against the SSP 1.0 schemas.
 
+    Parameters
+    ----------
+    path : path
+        The ``.ssp`` package.
+
     Returns
     -------
     list of str
@@ -727,6 +784,7 @@ def validate_package(path: Path | str) -> list[str]:
             document = _xml(path, archive, member)
             if not schemas[kind].validate(document):
                 error = schemas[kind].error_log.last_error
+                assert error is not None  # the validation failed
                 raise ConfigError(f"SSP package {path}: {member} line {error.line}: {error.message}")
             checked.append(member)
     return checked

@@ -83,6 +83,29 @@ from tendonvib import units
 from tendonvib.checks import class_path, identifier, integer, real, reject_unknown, suggestion, system_name, text
 from tendonvib.errors import ConfigError
 
+__all__ = [
+    "DAQ_PARTS",
+    "DAQ_UNITS",
+    "Change",
+    "ComponentSpec",
+    "Endpoint",
+    "RecordSpec",
+    "System",
+    "array",
+    "describe_ready_systems",
+    "key_path",
+    "load_config",
+    "load_system",
+    "parse_system",
+    "read_toml",
+    "ready_names",
+    "ready_systems",
+    "safe_file_name",
+    "set_path",
+    "set_value",
+    "table",
+]
+
 DAQ_PARTS = ("dac", "adc", "encoder")
 #: The units of the DAQ's channels: volts at the DAC and the ADC, metres at the encoder.
 DAQ_UNITS = {"dac": "V", "adc": "V", "encoder": "m"}
@@ -112,13 +135,43 @@ _READY_SYSTEMS = resources.files("tendonvib.cosim") / "configs"
 
 @dataclass(frozen=True)
 class Endpoint:
-    """``component.port``"""
+    """``component.port``
+
+    Parameters
+    ----------
+    component : str
+        A component's name, or ``dac``, ``adc``, ``encoder``.
+    port : str
+        Its port (an FMU variable, a block port, a DAQ channel).
+    """
 
     component: str
     port: str
 
     @classmethod
     def parse(cls, value) -> Endpoint:
+        """Read ``"component.port"``.
+
+        Parameters
+        ----------
+        value : str
+            ``"component.port"`` (split at the first dot).
+
+        Returns
+        -------
+        Endpoint
+            The endpoint.
+
+        Raises
+        ------
+        ConfigError
+            If ``value`` is not a string of that form.
+
+        Examples
+        --------
+        >>> str(Endpoint.parse("speaker.x_cone"))
+        'speaker.x_cone'
+        """
         comp, sep, port = str(value).strip().partition(".")
         if not isinstance(value, str) or not sep or not comp or not port:
             raise ConfigError(f"{value!r} is not of the form component.port")
@@ -130,7 +183,23 @@ class Endpoint:
 
 @dataclass
 class ComponentSpec:
-    """An FMU (``fmu`` Modelica name or ``fmu_file`` path, with ``parameters``) or a block."""
+    """An FMU (``fmu`` Modelica name or ``fmu_file`` path, with ``parameters``) or a block.
+
+    Parameters
+    ----------
+    name : str
+        The component's name in the system.
+    fmu : str, optional
+        Modelica class path of an FMU built from the library (``Vibrator.Speaker``).
+    fmu_file : str, optional
+        Path of an ``.fmu`` file.
+    parameters : dict
+        FMU parameter -> start value, in the FMU's units.
+    block : str, optional
+        Block type (:func:`tendonvib.cosim.blocks.make_block`).
+    options : dict
+        The block's options.
+    """
 
     name: str
     fmu: str | None = None
@@ -150,6 +219,19 @@ class RecordSpec:
 
     ``sensitivity`` (``"1 V/mm"``) relates a source of another kind than ``unit`` to the
     quantity recorded; ``unit`` None: from the source's unit (:meth:`unit_from`).
+
+    Parameters
+    ----------
+    name : str
+        The channel's name.
+    source : Endpoint
+        What it records.
+    scale : float
+        Factor from the source's unit to the channel's (not zero).
+    unit : str, optional
+        The channel's unit.
+    sensitivity : str, optional
+        Source units per unit measured (``"1 V/mm"``).
     """
 
     name: str
@@ -160,6 +242,11 @@ class RecordSpec:
 
     def unit_from(self, source_unit: str) -> str:
         """The channel's unit, given its source's (``""``: the source declares none).
+
+        Parameters
+        ----------
+        source_unit : str
+            The source's unit (the FMU variable's, the block port's, V or m for the DAQ).
 
         Returns
         -------
@@ -195,6 +282,7 @@ class RecordSpec:
 
     def _checked_unit(self, source_unit: str, source: units.Unit, of: str) -> str:
         """``unit`` if ``scale`` is the factor from ``source_unit`` to it, else a ConfigError."""
+        assert self.unit is not None  # called for a record with a unit
         where, target = f"record.{self.name}", units.user_unit(f"record.{self.name}.unit", self.unit)
         fit = units.scale_between(source_unit, self.unit, self.sensitivity)
         if fit is None:
@@ -218,7 +306,15 @@ class RecordSpec:
 
 @dataclass
 class Change:
-    """Parameters of FMUs set to new values from ``at_s`` on: ``{(component, parameter): value}``."""
+    """Parameters of FMUs set to new values from ``at_s`` on: ``{(component, parameter): value}``.
+
+    Parameters
+    ----------
+    at_s : float
+        Time of the change, s (from the first DAQ instant at or after it).
+    parameters : dict
+        ``(component, parameter) -> value``, in the parameter's unit.
+    """
 
     at_s: float
     parameters: dict[tuple[str, str], float]
@@ -226,7 +322,49 @@ class Change:
 
 @dataclass
 class System:
-    """A parsed, checked system description. ``config`` is the full dict, overrides applied."""
+    """A parsed, checked system description. ``config`` is the full dict, overrides applied.
+
+    Parameters
+    ----------
+    name : str
+        The system's name.
+    duration_s : float
+        Simulated time, s.
+    seed : int
+        Seed of the run's noise, 0 to 2**64 - 1.
+    physics_step_s : float
+        Physics step h, s.
+    coupling : str
+        ``"exact"`` or ``"explicit"`` (:mod:`tendonvib.cosim.coupling`).
+    start : str
+        ``"rest"`` or ``"equilibrium"``.
+    daq_rate_hz : float
+        DAQ and controller rate, Hz.
+    adc_bits, dac_bits : int
+        Converter resolutions, bits.
+    adc_range_V, dac_range_V : float
+        Converter full scales, V.
+    encoder_resolution_m : float
+        Encoder count, m.
+    adc_noise_V : float
+        Rms noise added before the ADC's quantization, V.
+    components : dict of str to ComponentSpec
+        The FMUs and blocks by name.
+    connections : list of tuple
+        ``(source, target)`` endpoints.
+    noise : dict of Endpoint to float
+        Additive white noise density on FMU inputs, unit/sqrt(Hz).
+    record : dict of str to RecordSpec
+        The recorded channels by name.
+    config : dict
+        The full configuration.
+    description : str
+        One line about the system.
+    changes : list of Change
+        Parameter changes during the run, in time order.
+    rig : dict, optional
+        The drawn rig, None for the ideal one.
+    """
 
     name: str
     duration_s: float
@@ -263,7 +401,34 @@ class System:
 def table(where: str, value, known: Iterable[str] | None = None, form: str = "") -> dict:
     """``value`` if it is a table (a dict) whose keys are all in ``known`` (None: any key), else a
     :class:`ConfigError` naming ``where``, what it got and, given ``form``, the form it takes
-    (``"{ input = CHANNEL, output = CHANNEL }"``); an unknown key is named with the nearest valid one."""
+    (``"{ input = CHANNEL, output = CHANNEL }"``); an unknown key is named with the nearest valid one.
+
+    Parameters
+    ----------
+    where : str
+        The table's dotted name, for the message.
+    value
+        What the file holds there.
+    known : iterable of str, optional
+        The valid keys (None: any key).
+    form : str
+        The form the table takes, for the message.
+
+    Returns
+    -------
+    dict
+        ``value``.
+
+    Raises
+    ------
+    ConfigError
+        If ``value`` is not a dict or has an unknown key.
+
+    Examples
+    --------
+    >>> table("daq.adc", {"bits": 14}, ("bits", "range_V"))
+    {'bits': 14}
+    """
     if not isinstance(value, dict):
         raise ConfigError(f"{where} must be a table{f' {form}' if form else ''}, got {value!r}")
     if known is not None:
@@ -273,14 +438,45 @@ def table(where: str, value, known: Iterable[str] | None = None, form: str = "")
 
 def array(where: str, value, form: str) -> list:
     """``value`` if it is a list (a TOML array), else a :class:`ConfigError` naming ``where``,
-    what it got and what its items are (``form``: ``"'a.port -> b.port' strings"``)."""
+    what it got and what its items are (``form``: ``"'a.port -> b.port' strings"``).
+
+    Parameters
+    ----------
+    where : str
+        The list's dotted name, for the message.
+    value
+        What the file holds there.
+    form : str
+        What its items are, for the message.
+
+    Returns
+    -------
+    list
+        ``value``.
+
+    Raises
+    ------
+    ConfigError
+        If ``value`` is not a list.
+    """
     if not isinstance(value, list):
         raise ConfigError(f"{where} must be a list of {form}, got {value!r}")
     return value
 
 
 def ready_names(folder: Traversable) -> list[str]:
-    """The names of the ``.toml`` files in a folder of the package (ready systems, ready sweeps)."""
+    """The names of the ``.toml`` files in a folder of the package (ready systems, ready sweeps).
+
+    Parameters
+    ----------
+    folder : Traversable
+        A package folder (:func:`importlib.resources.files`).
+
+    Returns
+    -------
+    list of str
+        The file names without ``.toml``, sorted.
+    """
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
 
 
@@ -309,6 +505,27 @@ def read_toml(name_or_path: str | Path, what: str, ready: Traversable) -> tuple[
     a ``/`` or naming an existing file is a file. A :class:`ConfigError` names the file and the
     reason: missing, a folder, not UTF-8 text, unreadable, or a TOML syntax error with its line
     (its text) and column; an unknown ready name is answered with the nearest one and the list.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A TOML file, or the name of a ready one.
+    what : str
+        The kind of file, for the messages.
+    ready : Traversable
+        The package folder of the ready files.
+
+    Returns
+    -------
+    dict
+        The file's contents.
+    Path or None
+        The folder of the file (None for a ready one).
+
+    Raises
+    ------
+    ConfigError
+        As above.
     """
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists() or "/" in str(name_or_path):
@@ -394,7 +611,20 @@ def _record(name: str, spec) -> RecordSpec:
 
 
 def parse_system(config: dict, base_dir: Path | str | None = None) -> System:
-    """Check and parse a system dict (as loaded from TOML); ``base_dir`` resolves relative paths."""
+    """Check and parse a system dict (as loaded from TOML) into a :class:`System`; ``base_dir`` resolves relative paths.
+
+    Parameters
+    ----------
+    config : dict
+        The system's structure (see the module); not modified.
+    base_dir : path, optional
+        The folder relative ``fmu_file`` paths start from.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown key (with the nearest valid name), a value of the wrong kind or out of range.
+    """
     config = copy.deepcopy(table("the system", config))
     base_dir = Path(base_dir) if base_dir is not None else None
     reject_unknown("system", config, TOP_KEYS)
@@ -484,14 +714,53 @@ def _changes(items) -> list[Change]:
 
 
 def safe_file_name(name: str, suffix: str = ".h5") -> str:
-    """A single file name for the working folder made from a system's name (no path, no leading dot)."""
+    """A single file name for the working folder made from a system's name (no path, no leading dot).
+
+    Parameters
+    ----------
+    name : str
+        The system's name.
+    suffix : str
+        The file's suffix.
+
+    Returns
+    -------
+    str
+        The file name, its stem at most 100 characters.
+
+    Examples
+    --------
+    >>> safe_file_name("../multisine encoder")
+    'multisine_encoder.h5'
+    """
     stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", str(name)).strip("._") or "run"
     return stem[:100] + suffix
 
 
 def key_path(path: str) -> list[str]:
     """The keys of a dotted path, read as TOML reads dotted keys, so that quoted keys work:
-    ``components.slide.parameters."solver.maxStep"`` -> [..., "solver.maxStep"]."""
+    ``components.slide.parameters."solver.maxStep"`` -> [..., "solver.maxStep"].
+
+    Parameters
+    ----------
+    path : str
+        A dotted key path.
+
+    Returns
+    -------
+    list of str
+        Its keys.
+
+    Raises
+    ------
+    ConfigError
+        If ``path`` is not a dotted key path.
+
+    Examples
+    --------
+    >>> key_path('components.slide.parameters."solver.maxStep"')
+    ['components', 'slide', 'parameters', 'solver.maxStep']
+    """
     try:
         tree = tomllib.loads(f"{path.strip()} = 0")
     except tomllib.TOMLDecodeError:
@@ -504,7 +773,29 @@ def key_path(path: str) -> list[str]:
 
 
 def set_value(config: dict, path: str, value) -> None:
-    """Set ``value`` at a dotted path of a config dict, creating tables on the way."""
+    """Set ``value`` at a dotted path of a config dict, creating tables on the way.
+
+    Parameters
+    ----------
+    config : dict
+        The configuration, changed in place.
+    path : str
+        A dotted key path (:func:`key_path`).
+    value
+        The value to set.
+
+    Raises
+    ------
+    ConfigError
+        If a key on the way holds a value that is not a table.
+
+    Examples
+    --------
+    >>> config = {}
+    >>> set_value(config, "daq.rate_hz", 500.0)
+    >>> config
+    {'daq': {'rate_hz': 500.0}}
+    """
     keys = key_path(path)
     node = config
     for key in keys[:-1]:
@@ -518,6 +809,25 @@ def set_path(config: dict, assignment: str) -> None:
     """Apply one ``dotted.path=VALUE`` override in place; VALUE is read as TOML, else as a string.
 
     The path follows TOML's dotted keys: ``components.slide.parameters."solver.maxStep"=5e-5``.
+
+    Parameters
+    ----------
+    config : dict
+        The configuration, changed in place.
+    assignment : str
+        ``dotted.path=VALUE``.
+
+    Raises
+    ------
+    ConfigError
+        If ``assignment`` is not of that form, or the path crosses a value that is not a table.
+
+    Examples
+    --------
+    >>> config = {"physics": {"step_s": 5e-5}}
+    >>> set_path(config, 'physics.coupling="explicit"')
+    >>> config
+    {'physics': {'step_s': 5e-05, 'coupling': 'explicit'}}
     """
     path, eq, text = assignment.partition("=")
     if not eq or not path.strip():
@@ -540,7 +850,23 @@ def describe_ready_systems() -> str:
 
 
 def load_config(name_or_path: str | Path) -> dict:
-    """The dict of a TOML system file, or of a ready system by name (:func:`read_toml`)."""
+    """The dict of a TOML system file, or of a ready system by name (:func:`read_toml`).
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A TOML system file, or a ready system's name (:func:`ready_systems`).
+
+    Returns
+    -------
+    dict
+        The system's structure, unchecked.
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be read or is not TOML, or no ready system has the name.
+    """
     return read_toml(name_or_path, "system", _READY_SYSTEMS)[0]
 
 
@@ -552,6 +878,25 @@ def load_system(
     ``overrides`` are ``dotted.path=VALUE`` strings (VALUE in TOML syntax), as ``tendonvib run --set``.
     The records of the DAQ's channels are checked against the channels' units (:data:`DAQ_UNITS`,
     :meth:`RecordSpec.unit_from`), and those without a unit get theirs.
+
+    Parameters
+    ----------
+    name_or_path : str, Path or dict
+        A TOML system file, a ready system's name, or the structure as a dict (not modified).
+    overrides : list of str, optional
+        ``dotted.path=VALUE`` settings applied in order.
+    duration_s : float, optional
+        Replaces ``duration_s``, s.
+
+    Returns
+    -------
+    System
+        The checked system, for :func:`tendonvib.cosim.master.simulate`.
+
+    Raises
+    ------
+    ConfigError
+        For a file that cannot be read, an override of the wrong form, or a setting refused.
     """
     if isinstance(name_or_path, dict):
         config, base = copy.deepcopy(name_or_path), None

@@ -18,7 +18,32 @@ def amplitude_control(
     ``wn_rad_s``). Prints and returns, per controller, the true amplitude's largest and RMS
     deviation from 1 mm (%, from 0.5 s after the start and the step), the peak command (V), the
     time from which it stays within +-5 % (s), and the largest error of the accelerometers'
-    amplitude against the true one (%)."""
+    amplitude against the true one (%).
+
+    Parameters
+    ----------
+    load : str, optional
+        One of :data:`LOADS`: ``unloaded``, ``soft``, ``nominal``, ``stiff`` or ``step`` (soft,
+        then stiff from the middle).
+    duration_s : float, optional
+        Simulated duration of each run, s.
+    controllers : tuple of str, optional
+        Controllers to run (``feedforward``, ``amplitude``, ``displacement``).
+    model : dict or None, optional
+        Another model of Eq. (3) for the controller, in m/V: ``K_m_per_V``, ``zeta``,
+        ``wn_rad_s`` (rad/s); None: the one identified unloaded.
+
+    Returns
+    -------
+    dict
+        Controller -> its figures (``max_dev_pct``, ``rms_dev_pct``, ``max_command_V``,
+        ``settling_s`` (None if never), ``sensed_vs_true_pct``, ...).
+
+    Raises
+    ------
+    ConfigError
+        An unknown load or controller, or a duration that is not positive.
+    """
     out = {}
     for controller in controllers:
         figures, _ = run_experiment(load, controller, duration_s, model)

@@ -8,12 +8,31 @@ from __future__ import annotations
 from tendonvib.cosim.master import simulate
 from tendonvib.cosim.system import load_system
 
+__all__ = ["closed_loop"]
+
 
 def closed_loop(
     gain_V_per_mm: float = -2.0, reference_mm: float = 0.2, rate_hz: float = 2000.0, duration_s: float = 0.25
 ) -> float:
     """Step the reference of a P controller on the encoder; returns the final position, mm.
-    The gain is negative because the plant's static gain is (K = -0.68 mm/V)."""
+    The gain is negative because the plant's static gain is (K = -0.68 mm/V).
+
+    Parameters
+    ----------
+    gain_V_per_mm : float, optional
+        Proportional gain, V/mm.
+    reference_mm : float, optional
+        Reference position of the encoder head, mm.
+    rate_hz : float, optional
+        DAQ rate, Hz.
+    duration_s : float, optional
+        Simulated duration, s.
+
+    Returns
+    -------
+    float
+        The encoder position at the end of the run, mm.
+    """
     config = {
         "name": "p-control",
         "duration_s": duration_s,

@@ -11,10 +11,28 @@ from tendonvib.analysis.timefreq import envelope
 from tendonvib.cosim.master import simulate
 from tendonvib.cosim.system import load_system
 
+__all__ = ["feedforward_tracking"]
+
 
 def feedforward_tracking(duration_s: float = 10.0, amplitude_mm: float = 1.0, compensate_phase: bool = False) -> dict:
     """Run the ready ``feedforward`` system and return the true cone envelope's min and max (mm)
-    after the first 1.2 s and before the last 0.1 s."""
+    after the first 1.2 s and before the last 0.1 s.
+
+    Parameters
+    ----------
+    duration_s : float, optional
+        Simulated duration, s.
+    amplitude_mm : float, optional
+        Displacement amplitude the feedforward aims at, mm.
+    compensate_phase : bool, optional
+        Also remove the model's phase, so the displacement follows X sin(phi(t)).
+
+    Returns
+    -------
+    dict
+        ``envelope_min_mm`` and ``envelope_max_mm`` (mm), and ``max_command_V``, the largest
+        command (V).
+    """
     system = load_system(
         "feedforward",
         [

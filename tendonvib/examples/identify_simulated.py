@@ -10,6 +10,8 @@ from tendonvib.analysis.identify import identify
 from tendonvib.cosim.master import simulate
 from tendonvib.cosim.system import load_system
 
+__all__ = ["CHAINS", "identify_simulated"]
+
 #: Displacement channel of the run -> the sensing chain to divide out before the fit of Eq. (3).
 CHAINS = {"encoder_mm": "none", "analog_mm": "analog", "digital_mm": "digital"}
 
@@ -17,7 +19,20 @@ CHAINS = {"encoder_mm": "none", "analog_mm": "analog", "digital_mm": "digital"}
 def identify_simulated(duration_s: float = 60.0, channels=tuple(CHAINS)) -> dict:
     """Simulate the 1-100 Hz Schroeder multisine with the encoder attached and fit Eq. (3) to each
     displacement channel (chain-compensated for the integrated ones). Returns channel -> (K in
-    mm/V, zeta, wn in rad/s)."""
+    mm/V, zeta, wn in rad/s).
+
+    Parameters
+    ----------
+    duration_s : float, optional
+        Simulated duration, s.
+    channels : iterable of str, optional
+        Displacement channels to fit, keys of :data:`CHAINS`.
+
+    Returns
+    -------
+    dict
+        Channel -> (K, mm/V; zeta; wn, rad/s) of Eq. (3).
+    """
     run = simulate(load_system("multisine-encoder", duration_s=duration_s), progress=True)
     out = {}
     for name in channels:

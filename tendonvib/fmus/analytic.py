@@ -61,27 +61,110 @@ class StateSpace(NamedTuple):
 # Circuits
 # ------------------------------------------------------------------------------------------
 def gain(k: float) -> Rational:
-    """A constant gain ``k``."""
+    """A constant gain ``k``.
+
+    Parameters
+    ----------
+    k : float
+        The gain (output unit per input unit).
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        The transfer function in descending powers of s.
+
+    Examples
+    --------
+    >>> gain(-2)
+    (array([-2.]), array([1.]))
+    """
     return np.array([float(k)]), np.array([1.0])
 
 
 def high_pass(R: float, C: float) -> Rational:
-    """Buffered RC high-pass ``s R C / (1 + s R C)``; R in ohm, C in farad."""
+    """Buffered RC high-pass ``s R C / (1 + s R C)``.
+
+    Parameters
+    ----------
+    R : float
+        Resistance, ohm.
+    C : float
+        Capacitance, F.
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        The transfer function in descending powers of s (rad/s); corner ``1 / (2 pi R C)`` Hz.
+
+    Examples
+    --------
+    >>> high_pass(1e6, 1e-6)
+    (array([1., 0.]), array([1., 1.]))
+    """
     return np.array([R * C, 0.0]), np.array([R * C, 1.0])
 
 
 def lossy_integrator(R_in: float, R_f: float, C_f: float) -> Rational:
-    """Inverting lossy integrator ``-(R_f / R_in) / (1 + s R_f C_f)`` (also the anti-alias low-pass)."""
+    """Inverting lossy integrator ``-(R_f / R_in) / (1 + s R_f C_f)`` (also the anti-alias low-pass).
+
+    Parameters
+    ----------
+    R_in : float
+        Input resistance, ohm.
+    R_f : float
+        Feedback resistance, ohm.
+    C_f : float
+        Feedback capacitance, F.
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        The transfer function in descending powers of s (rad/s).
+    """
     return np.array([-R_f / R_in]), np.array([R_f * C_f, 1.0])
 
 
 def ad620_gain(R_gain: float, R_stage1: float) -> float:
-    """AD620 gain ``1 + 2 R_stage1 / RG`` (three op-amps, feedback resistors R_stage1)."""
+    """AD620 gain ``1 + 2 R_stage1 / RG`` (three op-amps, feedback resistors R_stage1).
+
+    Parameters
+    ----------
+    R_gain : float
+        The gain resistor RG, ohm.
+    R_stage1 : float
+        Each feedback resistor of the input stage, ohm (24.7 kOhm in the AD620).
+
+    Returns
+    -------
+    float
+        The gain, V/V.
+
+    Examples
+    --------
+    >>> ad620_gain(49.4e3 / 9, 24.7e3)
+    10.0
+    """
     return 1.0 + 2.0 * R_stage1 / R_gain
 
 
 def series(*parts: Rational) -> Rational:
-    """The product of transfer functions in series."""
+    """The product of transfer functions in series.
+
+    Parameters
+    ----------
+    *parts : tuple of (numpy.ndarray, numpy.ndarray)
+        The transfer functions ``(num, den)``, descending powers of s.
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        Their product.
+
+    Examples
+    --------
+    >>> series(gain(2.0), high_pass(1e6, 1e-6))
+    (array([2., 0.]), array([1., 1.]))
+    """
     num, den = np.array([1.0]), np.array([1.0])
     for n, d in parts:
         num, den = np.polymul(num, n), np.polymul(den, d)
@@ -103,6 +186,18 @@ def conditioning(p: dict) -> dict[str, dict[str, Rational]]:
     (V: accelerometer ``S a`` and its AD620), ``v_diff`` (the unity-gain differential AD620 of
     cone minus base and the buffered 0.488 Hz high-pass) and ``v_adc`` (the 250 Hz anti-alias
     low-pass with gain -10 and the gain stage ``-R_g2_f / R_g2_in``, -2): Fig. 1(c).
+
+    Parameters
+    ----------
+    p : dict
+        The model's parameter values by FMU name (``S_cone`` V per m/s^2, ``RG_cone`` ohm,
+        ``ampCone.R_stage1`` ohm, ``R_hp`` ohm, ``C_hp`` F, ...), SI units.
+
+    Returns
+    -------
+    dict
+        Output (:data:`CONDITIONING_OUTPUTS`) -> input (:data:`CONDITIONING_INPUTS`) ->
+        ``(num, den)`` in s (rad/s), V per m/s^2.
     """
     amplified = _accelerometer_gains(p)
     g_diff = ad620_gain(p["RG_diff"], p["ampDiff.R_stage1"])
@@ -121,7 +216,18 @@ def conditioning(p: dict) -> dict[str, dict[str, Rational]]:
 
 def adc_sensitivity(p: dict) -> float:
     """The board's pass-band sensitivity of ``v_adc`` to the cone acceleration, V per m/s^2: what
-    the model declares as its output ``adc_sensitivity`` (20 mV/g times 10 and 2: 0.0408)."""
+    the model declares as its output ``adc_sensitivity`` (20 mV/g times 10 and 2: 0.0408).
+
+    Parameters
+    ----------
+    p : dict
+        ``Vibrator.AccelerometerConditioning``'s parameter values by FMU name, SI units.
+
+    Returns
+    -------
+    float
+        Sensitivity, V per m/s^2.
+    """
     return (
         p["S_cone"]
         * ad620_gain(p["RG_cone"], p["ampCone.R_stage1"])
@@ -133,7 +239,19 @@ def adc_sensitivity(p: dict) -> float:
 
 def analog_integrator(p: dict) -> Rational:
     """``Vibrator.AnalogDoubleIntegrator``, ``v_in`` -> ``v_out``: high-pass, lossy integrator,
-    high-pass, lossy integrator, high-pass (two inverting stages: non-inverting)."""
+    high-pass, lossy integrator, high-pass (two inverting stages: non-inverting).
+
+    Parameters
+    ----------
+    p : dict
+        The model's parameter values by FMU name: ``R_hp`` ohm, ``C_hp`` F, ``R_in`` ohm,
+        ``R_f`` ohm, ``C_f`` F.
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        The transfer function in descending powers of s (rad/s), V/V.
+    """
     hp = high_pass(p["R_hp"], p["C_hp"])
     li = lossy_integrator(p["R_in"], p["R_f"], p["C_f"])
     return series(hp, li, hp, li, hp)
@@ -148,7 +266,21 @@ def _strip(p: dict, prefix: str) -> dict:
 
 def speaker(p: dict, prefix: str = "") -> StateSpace:
     """``Vibrator.Speaker``: (u, F_ext) -> (x_cone, v_cone, a_cone, a_base, x_base, i_coil, v_coil);
-    states i, x_c, v_c, x_b, v_b."""
+    states i, x_c, v_c, x_b, v_b.
+
+    Parameters
+    ----------
+    p : dict
+        Parameter values by FMU name, SI units (``Ka`` A/V, ``f_bw`` Hz, ``m_cone`` kg, ``Bl``
+        N/A, ``k_susp`` N/m, ``d_susp`` N.s/m, ``Re`` ohm, ...).
+    prefix : str, optional
+        The prefix of the speaker's names in ``p`` (``"speaker."`` within a composed model).
+
+    Returns
+    -------
+    StateSpace
+        Inputs u (V) and F_ext (N); outputs in m, m/s, m/s^2, m/s^2, m, A, V.
+    """
     q = _strip(p, prefix)
     wb = 2 * np.pi * q["f_bw"]
     mc, mb, bl = q["m_cone"], q["m_base"], q["Bl"]
@@ -168,7 +300,21 @@ def speaker(p: dict, prefix: str = "") -> StateSpace:
 
 def slide(p: dict, prefix: str = "") -> StateSpace:
     """``Vibrator.EncoderSlide``: (x_cone, v_cone) -> (F_joint, x_head, v_head); states x_h, v_h
-    (no Coulomb friction)."""
+    (no Coulomb friction).
+
+    Parameters
+    ----------
+    p : dict
+        Parameter values by FMU name: ``k_joint`` N/m, ``d_joint`` N.s/m, ``d_slide`` N.s/m,
+        ``m_slide`` kg.
+    prefix : str, optional
+        The prefix of the slide's names in ``p`` (``"slide."`` within a composed model).
+
+    Returns
+    -------
+    StateSpace
+        Inputs in m, m/s; outputs in N, m, m/s.
+    """
     q = _strip(p, prefix)
     k, dj, ds, m = q["k_joint"], q["d_joint"], q["d_slide"], q["m_slide"]
     A = np.array([[0, 1], [-k / m, -(dj + ds) / m]])
@@ -180,7 +326,19 @@ def slide(p: dict, prefix: str = "") -> StateSpace:
 
 def vibrator(p: dict) -> StateSpace:
     """``Vibrator.VibratorWithEncoder``: u -> (x_head, x_cone, a_cone, a_base), the speaker with
-    the slide on its cone."""
+    the slide on its cone.
+
+    Parameters
+    ----------
+    p : dict
+        Parameter values by FMU name (``speaker.Ka``, ``slide.k_joint``, ...), SI units.
+
+    Returns
+    -------
+    StateSpace
+        Input u (V); outputs in m, m, m/s^2, m/s^2; states those of :func:`speaker`, then
+        those of :func:`slide`.
+    """
     sp, sl = speaker(p, "speaker."), slide(p, "slide.")
     # close F_ext = F_joint(x_c, v_c, x_h, v_h) around the stacked states [speaker; slide]
     A = np.block([[sp.A, np.zeros((5, 2))], [sl.B @ sp.C[[0, 1]], sl.A]])

@@ -45,6 +45,20 @@ from tendonvib.files import atomic_output, atomic_outputs, check_folder, check_o
 from tendonvib.fmus import description, modelica
 from tendonvib.fmus import ode as ode_module
 
+__all__ = [
+    "MODELS",
+    "VALVE_MODELS",
+    "build_all",
+    "build_fmu",
+    "cache_dir",
+    "default_max_step",
+    "export_fmu",
+    "file_sha256",
+    "recompile_fmu",
+    "source_hash",
+    "verify_cached_fmu",
+]
+
 log = logging.getLogger("tendonvib.fmus")
 
 #: The models exported by ``tendonvib build-fmus``.
@@ -73,7 +87,20 @@ RK4_LAMBDA_H = 0.2
 
 
 def default_max_step(ode) -> float:
-    """Default ``solver.maxStep`` of a model, s (see :data:`MAX_STEP_CAP`)."""
+    """Default ``solver.maxStep`` of a model, s (see :data:`MAX_STEP_CAP`).
+
+    Parameters
+    ----------
+    ode : ExplicitODE
+        The model reduced to an explicit ODE (:func:`tendonvib.fmus.ode.reduce_to_ode`),
+        linearised at its start values.
+
+    Returns
+    -------
+    float
+        ``min(MAX_STEP_CAP, RK4_LAMBDA_H / rho(A))``, s; :data:`MAX_STEP_CAP` for a model
+        without states or with rho(A) = 0.
+    """
     if not ode.states:
         return MAX_STEP_CAP
     A = ode.linearize()[0]
@@ -105,7 +132,20 @@ def _fmi_header_dir() -> Path:
 
 
 def source_hash(model_name: str, sources: Path | str | None = None) -> str:
-    """SHA-256 over the model name, the ``.mo`` sources, the exporter and the tool versions."""
+    """SHA-256 over the model name, the ``.mo`` sources, the exporter and the tool versions.
+
+    Parameters
+    ----------
+    model_name : str
+        Fully qualified Modelica class, e.g. ``"Vibrator.Speaker"``.
+    sources : Path or str or None, optional
+        Folder of ``.mo`` files; default tendonvib's own ``models`` folder.
+
+    Returns
+    -------
+    str
+        The hex digest; its first 20 characters name the model's cache entry.
+    """
     digest = hashlib.sha256(model_name.encode())
     for path in modelica.source_files(sources):
         digest.update(path.name.encode())
@@ -223,6 +263,11 @@ def export_fmu(
     force : bool
         Replace an existing ``output``.
 
+    Returns
+    -------
+    Path
+        ``output``.
+
     Raises
     ------
     ConfigError
@@ -292,6 +337,30 @@ def recompile_fmu(fmu_path: Path | str, output: Path | str, cflags: tuple[str, .
     For instance ``cflags=("-fsanitize=address,undefined",)`` gives an instrumented build (load
     it with the sanitizer runtime preloaded). The copy is written atomically to ``output``
     (:func:`tendonvib.files.atomic_output`); an existing ``output`` is replaced only with ``force``.
+
+    Parameters
+    ----------
+    fmu_path : Path or str
+        An FMU made by :func:`export_fmu` (it carries its ``sources/``).
+    output : Path or str
+        Where to write the copy.
+    cflags : tuple of str, optional
+        Extra flags for gcc.
+    force : bool, optional
+        Replace an existing ``output``.
+
+    Returns
+    -------
+    Path
+        ``output``.
+
+    Raises
+    ------
+    OutputError
+        If ``output`` exists (without ``force``) or cannot be written.
+    ModelicaExportError
+        If the FMU has no single linux64 binary, its binary's name is not an identifier, or gcc
+        fails.
     """
     fmu_path, output = Path(fmu_path), check_output(output, force)  # before the build; atomic_output checks again
     with tempfile.TemporaryDirectory(prefix="tendonvib-recompile-") as tmp, zipfile.ZipFile(fmu_path) as fmu:
@@ -320,7 +389,18 @@ def recompile_fmu(fmu_path: Path | str, output: Path | str, cflags: tuple[str, .
 
 
 def file_sha256(path: Path | str) -> str:
-    """SHA-256 of a file, hex."""
+    """SHA-256 of a file, hex.
+
+    Parameters
+    ----------
+    path : Path or str
+        The file.
+
+    Returns
+    -------
+    str
+        The hex digest (64 characters).
+    """
     digest = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
@@ -333,7 +413,18 @@ def _sidecar(fmu: Path) -> Path:
 
 
 def verify_cached_fmu(fmu: Path | str) -> str | None:
-    """None if the cached ``fmu`` matches its SHA-256 record ``<fmu>.sha256``, else why not."""
+    """None if the cached ``fmu`` matches its SHA-256 record ``<fmu>.sha256``, else why not.
+
+    Parameters
+    ----------
+    fmu : Path or str
+        A cache entry's FMU.
+
+    Returns
+    -------
+    str or None
+        ``"missing"``, a sentence saying the record is unreadable or does not match, or None.
+    """
     fmu = Path(fmu)
     if not fmu.is_file():
         return "missing"
@@ -418,6 +509,22 @@ def build_fmu(
     (atomically); a different file of that name there is replaced only with ``force`` (the same
     FMU is left as it is).
 
+    Parameters
+    ----------
+    model_name : str
+        Fully qualified Modelica class, e.g. ``"Vibrator.Speaker"``.
+    sources : Path or str or None, optional
+        Folder of ``.mo`` files; default tendonvib's own ``models`` folder.
+    out_dir : Path or str or None, optional
+        Also copy the FMU into this folder.
+    force : bool, optional
+        Replace a different file of the FMU's name in ``out_dir``.
+
+    Returns
+    -------
+    Path
+        The FMU: the cache entry, or its copy in ``out_dir``.
+
     Raises
     ------
     ConfigError
@@ -479,6 +586,26 @@ def build_all(out_dir: Path | str | None = None, force: bool = False) -> dict[st
     With ``out_dir`` the FMUs are copied there together (:func:`tendonvib.files.atomic_outputs`):
     all of them or, after any failure, none, every earlier file as it was. A file that is the
     same FMU is left as it is; a different one is replaced only with ``force``.
+
+    Parameters
+    ----------
+    out_dir : Path or str or None, optional
+        Also copy the FMUs into this folder.
+    force : bool, optional
+        Replace different files of the FMUs' names in ``out_dir``.
+
+    Returns
+    -------
+    dict
+        Model name -> FMU path (the cache entries, or their copies in ``out_dir``).
+
+    Raises
+    ------
+    OutputError
+        If the cache or ``out_dir`` cannot be written, or a file there is in the way (without
+        ``force``).
+    ModelicaExportError
+        If a model cannot be exported.
     """
     cached = {name: build_fmu(name) for name in (*MODELS, *VALVE_MODELS)}
     if out_dir is None:

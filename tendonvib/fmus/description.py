@@ -32,6 +32,7 @@ import html
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -39,6 +40,15 @@ import numpy as np
 from tendonvib.errors import ModelicaExportError
 from tendonvib.fmus import modelica
 from tendonvib.fmus.ode import ExplicitODE, Variable, format_unit, unit_factors
+
+__all__ = [
+    "EULER_PRACTICAL_STEP",
+    "MAX_STEP_RANGE",
+    "documentation",
+    "documentation_sources",
+    "model_description",
+    "model_identifier",
+]
 
 #: Range of solver.maxStep, s: beyond 1e-9 a step of the DAQ's 50 us needs more than 5e4 substeps.
 MAX_STEP_RANGE = (1e-9, 1.0)
@@ -103,7 +113,23 @@ EULER_PRACTICAL_STEP = 1e-5
 
 
 def model_identifier(model_name: str) -> str:
-    """C identifier of a model: the last part of its Modelica name (``Vibrator.Speaker`` -> ``Speaker``)."""
+    """C identifier of a model: the last part of its Modelica name (``Vibrator.Speaker`` -> ``Speaker``).
+
+    Parameters
+    ----------
+    model_name : str
+        Fully qualified Modelica class name.
+
+    Returns
+    -------
+    str
+        The FMU's ``modelIdentifier`` (its binary's and cache file's name).
+
+    Examples
+    --------
+    >>> model_identifier("Vibrator.Speaker")
+    'Speaker'
+    """
     return model_name.split(".")[-1]
 
 
@@ -251,6 +277,7 @@ def _scalar_variables(ode: ExplicitODE, max_step: float, layout: _Layout) -> lis
     """The <ScalarVariable> elements in value-reference order: parameters, solver.maxStep, inputs,
     outputs, states, state derivatives."""
     parameter_outputs = ode.structure().parameter_outputs
+    entries: list[tuple[Any, str, str, dict[str, Any]]]
     entries = [(p, "parameter", "tunable", {"start": p.start}) for p in ode.parameters]
     entries.append((solver_max_step(), "parameter", "tunable", {"start": max_step}))
     entries += [(u, "input", "continuous", {"start": 0.0}) for u in ode.inputs]
@@ -285,7 +312,24 @@ def _unknowns(layout: _Layout, first: int, dependencies: list, parameters: list 
 
 
 def model_description(ode: ExplicitODE, guid: str, generation_tool: str, max_step: float) -> str:
-    """The XML text of the model description."""
+    """The XML text of the model description.
+
+    Parameters
+    ----------
+    ode : ExplicitODE
+        The model.
+    guid : str
+        The FMU's GUID (the shim's header carries the same).
+    generation_tool : str
+        The ``generationTool`` attribute (``"tendonvib 0.1"``).
+    max_step : float
+        Start value of ``solver.maxStep``, s.
+
+    Returns
+    -------
+    str
+        The ``modelDescription.xml`` text.
+    """
     ident = model_identifier(ode.name)
     layout = _Layout.of(ode)
     rows = _scalar_variables(ode, max_step, layout)
@@ -355,7 +399,20 @@ def _models_folder(sources) -> Path:
 
 def documentation_sources(model_name: str, sources: Path | str | None = None) -> list[Path]:
     """The files a model's documentation is made from besides the Modelica sources: the models
-    README and the model's reference results (readme and CSVs), those that exist."""
+    README and the model's reference results (readme and CSVs), those that exist.
+
+    Parameters
+    ----------
+    model_name : str
+        Fully qualified Modelica class name.
+    sources : Path or str or None, optional
+        Folder of ``.mo`` files; default tendonvib's own ``models`` folder.
+
+    Returns
+    -------
+    list of Path
+        The files, the README first.
+    """
     folder = _models_folder(sources)
     reference = folder / "reference" / model_identifier(model_name)
     files = [folder / "README.md"] if (folder / "README.md").is_file() else []
@@ -439,7 +496,8 @@ def markdown_html(text: str, skip_parameter_tables: bool = False) -> str:
             if not (skip_parameter_tables and _cells(lines[0])[0].lower() == "parameter"):
                 out.append(_table_html(lines))
         elif kind == "list":
-            items, current = [], []
+            items: list[str] = []
+            current: list[str] = []
             for line in lines:
                 if re.match(r"(- |\d+\. )", line) and current:
                     items.append(" ".join(current))
@@ -706,6 +764,7 @@ def _reference_html(ode: ExplicitODE, reference: Path) -> str:
     outputs = [y.name for y in ode.outputs]
     for csv in sorted(reference.glob("*.csv")):
         data = np.genfromtxt(csv, delimiter=",", names=True)
+        assert data.dtype.names is not None  # names=True: the header's
         peaks = ", ".join(
             f"{html.escape(n)} {float(np.max(np.abs(data[n]))):.4g}" for n in outputs if n in data.dtype.names
         )
@@ -729,7 +788,22 @@ _STYLE = (
 def documentation(ode: ExplicitODE, max_step: float, sources: Path | str | None = None) -> dict[str, str]:
     """The files of the FMU's ``documentation/`` folder: ``index.html`` (the model, its use, its
     interface and states, its parameters with their sources and ranges, its equations, its
-    reference results and the models README's sections on it) and the reference CSVs it links."""
+    reference results and the models README's sections on it) and the reference CSVs it links.
+
+    Parameters
+    ----------
+    ode : ExplicitODE
+        The model.
+    max_step : float
+        Default of ``solver.maxStep``, s.
+    sources : Path or str or None, optional
+        Folder of ``.mo`` files; default tendonvib's own ``models`` folder.
+
+    Returns
+    -------
+    dict
+        File name -> text.
+    """
     folder = _models_folder(sources)
     readme = _Readme.read(folder / "README.md")
     components = _component_classes(ode.name, sources)

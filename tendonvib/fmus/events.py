@@ -27,10 +27,13 @@ last value (``pre``); the shim (``shim/events.c``) does the event iteration.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 
 from tendonvib.errors import ModelicaExportError
+
+__all__ = ["Event", "WhenClause", "clauses", "strip", "translate"]
 
 RELATIONS = ("<", "<=", ">", ">=")
 _FUNCTIONS = {
@@ -47,18 +50,37 @@ _FUNCTIONS = {
 
 @dataclass
 class WhenClause:
-    """One ``when`` equation of a flattened model: its condition and its ``reinit`` calls
-    (target name, value), as pymoca AST nodes; ``text`` is a short Modelica form for messages."""
+    """One ``when`` equation of a flattened model: its condition and its ``reinit`` calls, as
+    pymoca AST nodes.
 
-    condition: object
+    Parameters
+    ----------
+    condition : pymoca Expression
+        The relation ``a <op> b``.
+    reinits : list of (str, object)
+        (target name, value AST node) of each ``reinit``.
+    text : str
+        A short Modelica form of the clause, for messages.
+    """
+
+    condition: Any  # a pymoca Expression node
     reinits: list[tuple[str, object]]
     text: str
 
 
 @dataclass
 class Event:
-    """A translated clause: ``indicator`` (MX, the condition is ``indicator > 0``) and its reinits
-    as (state index, sign, value MX): the state becomes ``sign * value``."""
+    """A translated clause: its event indicator and its reinits.
+
+    Parameters
+    ----------
+    text : str
+        The clause's short Modelica form, for messages.
+    indicator : casadi.MX
+        The event indicator; the condition is ``indicator > 0``.
+    reinits : list of (int, float, casadi.MX)
+        (state index, sign, value) of each reinit: the state becomes ``sign * value``.
+    """
 
     text: str
     indicator: ca.MX
@@ -71,7 +93,13 @@ def _is_when(equation) -> bool:
 
 def strip(library) -> None:
     """Remove every ``when`` equation from the classes of a parsed library (in place), so that
-    pymoca's CasADi backend, which cannot translate them, sees the continuous part only."""
+    pymoca's CasADi backend, which cannot translate them, sees the continuous part only.
+
+    Parameters
+    ----------
+    library : pymoca Tree
+        The parsed library (its classes, nested to any depth, are changed in place).
+    """
     stack = [library]
     while stack:
         cls = stack.pop()
@@ -103,7 +131,25 @@ def _show(node) -> str:
 
 
 def clauses(flat_class, model: str) -> list[WhenClause]:
-    """The ``when`` clauses of a flattened pymoca class, checked against the accepted subset."""
+    """The ``when`` clauses of a flattened pymoca class, checked against the accepted subset.
+
+    Parameters
+    ----------
+    flat_class : pymoca Class
+        The flattened model, with its ``when`` equations still in it.
+    model : str
+        The model's Modelica name, for messages.
+
+    Returns
+    -------
+    list of WhenClause
+        In the order of the equations.
+
+    Raises
+    ------
+    ModelicaExportError
+        A clause is outside the accepted subset (see the module docstring).
+    """
     found = []
     for eq in (*flat_class.equations, *flat_class.initial_equations):
         if not _is_when(eq):
@@ -196,7 +242,29 @@ class _Translator:
 
 
 def translate(whens: list[WhenClause], m, model: str) -> list[Event]:
-    """The clauses as :class:`Event` over the model's symbols; a reinit target must be a state."""
+    """The clauses as :class:`Event` over the model's symbols; a reinit target must be a state.
+
+    Parameters
+    ----------
+    whens : list of WhenClause
+        The clauses (:func:`clauses`).
+    m : pymoca CasadiSysModel
+        The model pymoca translated to CasADi (its states, algebraic states, inputs, parameters,
+        constants, ``time`` and alias relation).
+    model : str
+        The model's Modelica name, for messages.
+
+    Returns
+    -------
+    list of Event
+        One per clause, in order.
+
+    Raises
+    ------
+    ModelicaExportError
+        A name is no variable of the model, a reinit target is not a state, or an operator or
+        function is not supported.
+    """
     translator = _Translator(m, model)
     state_index = {v.symbol.name(): i for i, v in enumerate(m.states)}
     events = []

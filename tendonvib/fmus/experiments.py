@@ -23,16 +23,55 @@ SIM_DT_S = 1e-5
 
 @dataclass(frozen=True)
 class Chirp:
-    """Linear chirp ``sin(phi(t))``, ``phi = 2 pi (f0 t + (f1 - f0) t^2 / (2 T))``."""
+    """Linear chirp ``sin(phi(t))``, ``phi = 2 pi (f0 t + (f1 - f0) t^2 / (2 T))``.
+
+    Parameters
+    ----------
+    f0_hz : float, optional
+        Start frequency f0, Hz.
+    f1_hz : float, optional
+        End frequency f1, Hz.
+    duration_s : float, optional
+        Sweep time T, s.
+    """
 
     f0_hz: float = 1.0
     f1_hz: float = 100.0
     duration_s: float = 1.0
 
     def phase(self, t):
+        """The phase ``phi(t)``, rad.
+
+        Parameters
+        ----------
+        t : float or numpy.ndarray
+            Time, s.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            ``phi(t)``, rad.
+
+        Examples
+        --------
+        >>> float(Chirp(1.0, 100.0, 1.0).phase(1.0) / (2 * np.pi))
+        50.5
+        """
         return 2 * np.pi * (self.f0_hz * t + (self.f1_hz - self.f0_hz) * t**2 / (2 * self.duration_s))
 
     def rate(self, t):
+        """The instantaneous angular frequency ``phi'(t)``, rad/s.
+
+        Parameters
+        ----------
+        t : float or numpy.ndarray
+            Time, s.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            ``phi'(t) = 2 pi (f0 + (f1 - f0) t / T)``, rad/s.
+        """
         return 2 * np.pi * (self.f0_hz + (self.f1_hz - self.f0_hz) * t / self.duration_s)
 
     @property
@@ -48,6 +87,21 @@ class Experiment:
     amplitude for t >= 0; a chirp is ``A sin(phi(t))``, or ``A phi'(t) cos(phi(t))`` for the
     inputs in ``derivative_of`` (an input that must be the derivative of another, such as
     the slide's ``v_cone``).
+
+    Parameters
+    ----------
+    name : str
+        The experiment's name (``"step"``, ``"chirp"``).
+    duration_s : float
+        Length of the run, s.
+    amplitudes : dict
+        Input name -> amplitude A, in the input's unit.
+    chirp : Chirp or None, optional
+        The chirp; None: a step.
+    derivative_of : dict, optional
+        Input name -> the input it is the time derivative of.
+    interval_s : float, optional
+        Interval of the CSV rows, s.
     """
 
     name: str
@@ -58,11 +112,25 @@ class Experiment:
     interval_s: float = 1e-3  # of the CSV rows
 
     def times(self) -> np.ndarray:
+        """The row times from 0 to ``duration_s``, every ``interval_s``, s."""
         n = int(round(self.duration_s / self.interval_s))
         return np.arange(n + 1) * self.interval_s
 
     def inputs(self, t, names: list[str]) -> dict[str, np.ndarray]:
-        """Value of every input at the times ``t`` (array)."""
+        """Value of every input at the times ``t``.
+
+        Parameters
+        ----------
+        t : array_like
+            Times, s.
+        names : list of str
+            The model's inputs (those without an amplitude are 0).
+
+        Returns
+        -------
+        dict
+            Input name -> values at ``t``, in the input's unit.
+        """
         t = np.asarray(t, dtype=float)
         values = {}
         for name in names:
@@ -77,7 +145,20 @@ class Experiment:
         return values
 
     def rates(self, t, names: list[str]) -> dict[str, np.ndarray]:
-        """Time derivative of every input at the times ``t`` (0 for a step after t = 0)."""
+        """Time derivative of every input at the times ``t`` (0 for a step after t = 0).
+
+        Parameters
+        ----------
+        t : array_like
+            Times, s.
+        names : list of str
+            The model's inputs.
+
+        Returns
+        -------
+        dict
+            Input name -> derivative at ``t``, in the input's unit per second.
+        """
         t = np.asarray(t, dtype=float)
         values = {}
         for name in names:
@@ -93,6 +174,20 @@ class Experiment:
         return values
 
     def describe(self, names: list[str], units: dict[str, str]) -> str:
+        """One Markdown sentence saying what the experiment applies to each input.
+
+        Parameters
+        ----------
+        names : list of str
+            The model's inputs.
+        units : dict
+            Input name -> unit, shown after each amplitude.
+
+        Returns
+        -------
+        str
+            The sentence (for the reference results' readme).
+        """
         parts = []
         for name in names:
             unit = f" {units.get(name, '')}".rstrip()
@@ -117,7 +212,30 @@ class Experiment:
 def hermite_discretisation(A, B, dt):
     """``(Ad, G)`` with ``x(t + dt) = Ad x(t) + G [u(t); u'(t); u(t + dt); u'(t + dt)]``, exact when
     ``u`` is the cubic Hermite interpolant of those values (Van Loan's matrix exponential of the
-    state with the input's scaled Taylor coefficients ``v_p = u^(p) dt^p``, p = 0..3)."""
+    state with the input's scaled Taylor coefficients ``v_p = u^(p) dt^p``, p = 0..3).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        State matrix, n x n, 1/s.
+    B : numpy.ndarray
+        Input matrix, n x nu.
+    dt : float
+        Step, s.
+
+    Returns
+    -------
+    Ad : numpy.ndarray
+        ``exp(A dt)``, n x n.
+    G : numpy.ndarray
+        n x 4 nu, acting on ``[u(t); u'(t); u(t + dt); u'(t + dt)]``.
+
+    Examples
+    --------
+    >>> Ad, G = hermite_discretisation(np.array([[0.0]]), np.array([[1.0]]), 0.5)
+    >>> Ad, G @ [2.0, 0.0, 2.0, 0.0]  # an integrator of a constant 2 over 0.5 s
+    (array([[1.]]), array([1.]))
+    """
     n, nu = B.shape
     M = np.zeros((n + 4 * nu, n + 4 * nu))
     M[:n, :n], M[:n, n : n + nu] = A * dt, B * dt
@@ -140,8 +258,22 @@ def hermite_discretisation(A, B, dt):
 def simulate(system, experiment: Experiment, inputs: list[str]) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """The response of a state space (``A, B, C, D`` attributes) to an experiment, from rest.
 
-    Returns the inputs at the experiment's row times (name -> array) and the outputs there, an
-    array (outputs x rows).
+    Parameters
+    ----------
+    system : object
+        A state space with attributes ``A``, ``B``, ``C``, ``D`` (such as
+        :class:`~tendonvib.fmus.analytic.StateSpace`), time in s.
+    experiment : Experiment
+        The input signals.
+    inputs : list of str
+        The system's inputs, in the order of the columns of ``B`` and ``D``.
+
+    Returns
+    -------
+    inputs : dict
+        The inputs at the experiment's row times (name -> array).
+    outputs : numpy.ndarray
+        The outputs there (outputs x rows), in the system's units.
     """
     t_out = experiment.times()
     stride = int(round(experiment.interval_s / SIM_DT_S))

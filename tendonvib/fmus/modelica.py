@@ -13,12 +13,15 @@ import io
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
 from tendonvib.checks import class_path
 from tendonvib.errors import ModelicaExportError
 from tendonvib.fmus import events
+
+__all__ = ["MODELS_DIR", "FlatModel", "Metadata", "flatten", "parse_library", "source_files"]
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 
@@ -35,8 +38,17 @@ _PYMOCA_OPTIONS = {
 
 @dataclass
 class Metadata:
-    """Unit, description and declared range (``min``, ``max``; None where not declared) of one
-    flattened variable."""
+    """Unit, description and declared range of one flattened variable.
+
+    Parameters
+    ----------
+    unit : str, optional
+        The Modelica ``unit`` attribute (``"N.s/m"``), ``""`` where not declared.
+    description : str, optional
+        The variable's description string.
+    min, max : float or None, optional
+        The declared range, in ``unit``; None where not declared.
+    """
 
     unit: str = ""
     description: str = ""
@@ -51,17 +63,47 @@ def _bound(attribute) -> float | None:
 
 @dataclass
 class FlatModel:
-    """A flattened Modelica model: pymoca's CasADi DAE plus variable metadata."""
+    """A flattened Modelica model: pymoca's CasADi DAE plus variable metadata.
+
+    Parameters
+    ----------
+    name : str
+        Fully qualified Modelica class name.
+    dae : pymoca CasadiSysModel
+        The DAE ``r(der(x), x, z, u, p, t) = 0``.
+    metadata : dict, optional
+        Flattened variable name -> :class:`Metadata`.
+    description : str, optional
+        The class's description string.
+    whens : list of WhenClause, optional
+        Its ``when`` clauses (:func:`tendonvib.fmus.events.clauses`).
+    """
 
     name: str
-    dae: object
+    dae: Any  # pymoca's CasadiSysModel
     metadata: dict[str, Metadata] = field(default_factory=dict)
     description: str = ""
     whens: list[events.WhenClause] = field(default_factory=list)
 
 
 def source_files(sources: Path | str | None = None) -> list[Path]:
-    """All ``.mo`` files of a model library folder, sorted; the default is tendonvib's own."""
+    """All ``.mo`` files of a model library folder, sorted; the default is tendonvib's own.
+
+    Parameters
+    ----------
+    sources : Path or str or None, optional
+        The folder (searched recursively); None: :data:`MODELS_DIR`.
+
+    Returns
+    -------
+    list of Path
+        The files, sorted.
+
+    Raises
+    ------
+    ModelicaExportError
+        The folder does not exist or holds no ``.mo`` file.
+    """
     folder = Path(sources) if sources is not None else MODELS_DIR
     if not folder.is_dir():
         raise ModelicaExportError(str(folder), "the Modelica source folder does not exist")
@@ -72,7 +114,23 @@ def source_files(sources: Path | str | None = None) -> list[Path]:
 
 
 def parse_library(files: list[Path]):
-    """Parse and merge ``.mo`` files into one pymoca AST; a syntax error names its file."""
+    """Parse and merge ``.mo`` files into one pymoca AST; a syntax error names its file.
+
+    Parameters
+    ----------
+    files : list of Path
+        The ``.mo`` files (:func:`source_files`).
+
+    Returns
+    -------
+    pymoca Tree
+        The merged library.
+
+    Raises
+    ------
+    ModelicaExportError
+        A file does not exist or has a syntax error.
+    """
     from pymoca import parser
 
     tree = None
@@ -98,6 +156,18 @@ def parse_library(files: list[Path]):
 
 def flatten(model_name: str, sources: Path | str | None = None) -> FlatModel:
     """Flatten ``model_name`` from the library in ``sources`` into a :class:`FlatModel`.
+
+    Parameters
+    ----------
+    model_name : str
+        Fully qualified Modelica class, e.g. ``"Vibrator.Speaker"``.
+    sources : Path or str or None, optional
+        Folder of ``.mo`` files; default tendonvib's own ``models`` folder.
+
+    Returns
+    -------
+    FlatModel
+        The DAE, its variables' metadata and its ``when`` clauses.
 
     Raises
     ------

@@ -22,10 +22,28 @@ from tendonvib.errors import ModelicaExportError
 from tendonvib.fmus import events as events_module
 from tendonvib.fmus.modelica import FlatModel, Metadata
 
+__all__ = ["ExplicitODE", "Structure", "Variable", "format_unit", "reduce_to_ode", "unit_factors"]
+
 
 @dataclass
 class Variable:
-    """One interface variable of an explicit ODE model (``nominal``: a state's scale, or None)."""
+    """One interface variable of an explicit ODE model.
+
+    Parameters
+    ----------
+    name : str
+        Flattened Modelica name (``speaker.x_cone``).
+    unit : str, optional
+        Modelica unit string (``"m/s2"``).
+    description : str, optional
+        The variable's description string.
+    start : float, optional
+        Start value, in ``unit`` (a parameter's value).
+    min, max : float or None, optional
+        The declared range, in ``unit``; None where not declared.
+    nominal : float or None, optional
+        A state's scale, in ``unit``, or None.
+    """
 
     name: str
     unit: str = ""
@@ -40,12 +58,24 @@ class Variable:
 class Structure:
     """Which states and inputs each derivative and output depends on (structurally).
 
-    ``derivatives[k]`` and ``outputs[k]`` list ``(kind, index, dependency_kind)`` with kind
-    ``"state"`` or ``"input"`` and dependency_kind as FMI 2.0's ``dependenciesKind``:
-    ``"constant"`` (a numeric factor), ``"tunable"`` (a factor that depends on parameters only)
-    or ``"dependent"`` (nonlinear). ``*_parameters[k]`` lists the parameter indices.
-    ``parameter_outputs[k]`` is True for an output that depends on the parameters only (no
-    state, input or time): its value changes only where a parameter is set.
+    Parameters
+    ----------
+    derivatives, outputs : list of list of (str, int, str)
+        ``derivatives[k]`` and ``outputs[k]`` list ``(kind, index, dependency_kind)`` with kind
+        ``"state"`` or ``"input"`` and dependency_kind as FMI 2.0's ``dependenciesKind``:
+        ``"constant"`` (a numeric factor), ``"tunable"`` (a factor that depends on parameters
+        only) or ``"dependent"`` (nonlinear).
+    derivative_parameters, output_parameters : list of list of int
+        ``*_parameters[k]`` lists the parameter indices.
+    jxu_depends_on_xut : bool
+        Whether ``d[f; g]/d[x; u]`` depends on the states, inputs or time.
+    jp_depends_on_xut : bool
+        Whether ``d[f; g]/dp`` depends on the states, inputs or time.
+    depends_on_time : bool
+        Whether ``[f; g]`` depends on time.
+    parameter_outputs : list of bool
+        ``parameter_outputs[k]`` is True for an output that depends on the parameters only (no
+        state, input or time): its value changes only where a parameter is set.
     """
 
     derivatives: list[list[tuple[str, int, str]]]
@@ -66,6 +96,26 @@ class ExplicitODE:
     with ``when`` clauses (:mod:`tendonvib.fmus.events`) has ``z(x, u, p, t)``, its event
     indicators (condition k is ``z_k > 0``), and ``reset(x, u, p, t, fired)``, the states after
     the reinits of the clauses with ``fired_k = 1``; ``events`` holds their Modelica text.
+
+    Parameters
+    ----------
+    name : str
+        Fully qualified Modelica class name.
+    states, inputs, outputs, parameters : list of Variable
+        The interface, in the order of ``x``, ``u``, ``y`` and ``p``.
+    f, g : casadi.Function
+        ``f(x, u, p, t)`` -> ``der(x)``; ``g(x, u, p, t)`` -> ``y``.
+    description : str, optional
+        The class's description string.
+    derivatives : list of Variable, optional
+        ``der(x)`` of each state, with its unit per second.
+    abc : casadi.Function or None, optional
+        ``tv_abc(p) = (A, B, c)`` with ``xdot = A(p) x + B(p) u + c(p)`` for a linear model
+        without events, else None.
+    events : list of str, optional
+        The ``when`` clauses' Modelica text.
+    z, reset : casadi.Function or None, optional
+        ``tv_z`` and ``tv_reset`` as above; None without events.
     """
 
     name: str
@@ -94,7 +144,24 @@ class ExplicitODE:
         return self.abc is not None
 
     def linearize(self, parameters: dict[str, float] | None = None):
-        """State-space matrices ``(A, B, C, D)`` at x = 0, u = 0 (exact for a linear model)."""
+        """State-space matrices ``(A, B, C, D)`` at x = 0, u = 0 (exact for a linear model).
+
+        Parameters
+        ----------
+        parameters : dict or None, optional
+            Parameter name -> value, in the parameter's unit, in place of its start value.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(A, B, C, D)``, in the units of the states, inputs and outputs (per second for
+            ``A`` and ``B``).
+
+        Raises
+        ------
+        KeyError
+            A name of ``parameters`` is no parameter of the model.
+        """
         p = self.parameter_vector(parameters)
         x = ca.SX.sym("x", len(self.states))
         u = ca.SX.sym("u", len(self.inputs))
@@ -137,7 +204,7 @@ class ExplicitODE:
         xut = ca.vertcat(x, u, t)
         jxu = ca.jacobian(fg, ca.vertcat(x, u))
         jp = ca.jacobian(fg, p)
-        rows = [[] for _ in range(fg.shape[0])]
+        rows: list[list[tuple[str, int, str]]] = [[] for _ in range(fg.shape[0])]
         for row, col in zip(*jxu.sparsity().get_triplet(), strict=True):
             entry = jxu[row, col]
             if entry.is_constant():
@@ -148,7 +215,7 @@ class ExplicitODE:
                 kind = "dependent"
             known = ("state", col) if col < nx else ("input", col - nx)
             rows[row].append((*known, kind))
-        param_rows = [[] for _ in range(fg.shape[0])]
+        param_rows: list[list[int]] = [[] for _ in range(fg.shape[0])]
         for row, col in zip(*jp.sparsity().get_triplet(), strict=True):
             param_rows[row].append(col)
         return Structure(
@@ -163,7 +230,23 @@ class ExplicitODE:
         )
 
     def parameter_vector(self, parameters: dict[str, float] | None = None) -> np.ndarray:
-        """Start values of the parameters with ``parameters`` (name -> value) applied."""
+        """Start values of the parameters with ``parameters`` applied.
+
+        Parameters
+        ----------
+        parameters : dict or None, optional
+            Parameter name -> value, in the parameter's unit.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``p``, in the order of :attr:`parameters`.
+
+        Raises
+        ------
+        KeyError
+            A name of ``parameters`` is no parameter of the model.
+        """
         values = {v.name: v.start for v in self.parameters}
         for name, value in (parameters or {}).items():
             if name not in values:
@@ -196,6 +279,16 @@ def _short(expr, limit: int = 120) -> str:
 
 def reduce_to_ode(flat: FlatModel) -> ExplicitODE:
     """Turn a :class:`FlatModel` into an :class:`ExplicitODE`.
+
+    Parameters
+    ----------
+    flat : FlatModel
+        The flattened model (:func:`tendonvib.fmus.modelica.flatten`).
+
+    Returns
+    -------
+    ExplicitODE
+        The model, checked finite at its start values.
 
     Raises
     ------
@@ -412,10 +505,27 @@ def unit_factors(unit: str) -> dict[str, int]:
     """The factors of a Modelica unit string and their exponents, in order: ``"V.s2/m"`` gives
     ``{"V": 1, "s": 2, "m": -1}``; ``""`` and ``"1"`` give ``{}``.
 
+    Parameters
+    ----------
+    unit : str
+        A Modelica unit string.
+
+    Returns
+    -------
+    dict
+        Unit symbol -> exponent (no zero exponents).
+
     Raises
     ------
     ValueError
         If ``unit`` is not a product of factors over at most one denominator.
+
+    Examples
+    --------
+    >>> unit_factors("V.s2/m")
+    {'V': 1, 's': 2, 'm': -1}
+    >>> unit_factors("N.s/(m.s)")
+    {'N': 1, 'm': -1}
     """
     if unit.count("/") > 1:
         raise ValueError(f"unit {unit!r} has more than one '/'")
@@ -436,7 +546,23 @@ def unit_factors(unit: str) -> dict[str, int]:
 def format_unit(factors: dict[str, int]) -> str:
     """The Modelica spelling of ``factors`` (see :func:`unit_factors`): positive exponents joined
     by ``.``, then ``/`` and the negative ones (in parentheses if more than one); an exponent 1
-    is not written. ``{"m": 1, "s": -2}`` gives ``"m/s2"``."""
+    is not written. ``{"m": 1, "s": -2}`` gives ``"m/s2"``.
+
+    Parameters
+    ----------
+    factors : dict
+        Unit symbol -> exponent.
+
+    Returns
+    -------
+    str
+        The unit string; ``"1"`` for no factors.
+
+    Examples
+    --------
+    >>> format_unit({"m": 1, "s": -2}), format_unit({"V": 1, "m": -1, "s": -1}), format_unit({})
+    ('m/s2', 'V/(m.s)', '1')
+    """
 
     def power(symbol: str, exponent: int) -> str:
         return symbol if exponent == 1 else f"{symbol}{exponent}"
@@ -489,7 +615,8 @@ def _solve_blockwise(residual: ca.SX, jac: ca.SX, w: ca.SX) -> ca.SX:
     ]
     solved = [None] * n
     remaining = list(blocks)
-    known_idx, known_val = [], []
+    known_idx: list[int] = []
+    known_val: list = []  # CasADi expressions
     while remaining:
         progress = False
         for block in list(remaining):

@@ -33,6 +33,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -76,7 +77,24 @@ class _Files:
 
 @dataclass(frozen=True)
 class Reference(_Files):
-    """The analytic model and experiments of one exported model."""
+    """The analytic model and experiments of one exported model.
+
+    Parameters
+    ----------
+    model : str
+        Fully qualified Modelica class name.
+    inputs, outputs : list of str
+        The model's inputs and the outputs of its reference CSVs.
+    analytic : callable
+        Parameters (FMU name -> value, SI units) -> a
+        :class:`~tendonvib.fmus.analytic.StateSpace`, or transfer functions by output and input.
+    experiments : list of Experiment
+        The experiments, one CSV each.
+    transfer_functions : str
+        The model's transfer functions, Markdown, for its readme.
+    requires : dict, optional
+        Parameter values the analytic model assumes (e.g. no Coulomb friction).
+    """
 
     model: str
     inputs: list[str]
@@ -215,6 +233,23 @@ class ContactReference(_Files):
     ``offsets`` gives each input's value at the equilibrium (added to the experiment's
     signals, m); ``start`` the FMU's state start values that put it there (``experiment()`` of
     tests/test_fmi_defaults.py sets them), both from the parameters.
+
+    Parameters
+    ----------
+    model : str
+        Fully qualified Modelica class name.
+    inputs, outputs : list of str
+        The model's inputs and the outputs of its reference CSVs.
+    experiments : list of Experiment
+        The experiments, one CSV each.
+    equations : str
+        The model's equations, Markdown, for its readme.
+    offsets : callable
+        Parameters -> input name -> value at the equilibrium, m.
+    start : callable
+        Parameters -> FMU state name -> start value at the equilibrium, m.
+    requires : dict, optional
+        Parameter values the equations assume.
     """
 
     model: str
@@ -234,7 +269,9 @@ def _equilibrium(p: dict) -> dict[str, float]:
     return {"x_eq": x_eq, "delta_pre": delta_pre, "x_skin_eq": x_eq - delta_pre}
 
 
-def tissue_motion(p: dict, s: float, v: float, x_cone: float, v_cone: float) -> tuple[float, float, float]:
+def tissue_motion(
+    p: dict, s: float | np.ndarray, v: float | np.ndarray, x_cone: float | np.ndarray, v_cone: float | np.ndarray
+) -> tuple[Any, Any, Any]:  # floats, or arrays of the inputs' shape
     """``Vibrator.TissueLoad`` (Vibrator.mo): the tissue mass's acceleration (m/s^2), the contact
     force (N) and the indentation (m) at the tissue's deviation ``s`` (m) and velocity ``v``
     (m/s) from its equilibrium and the cone's position and velocity (m, m/s).
@@ -364,7 +401,27 @@ states start at the preloaded equilibrium, at rest: the coil current and the vel
 
 
 def contact_response(reference: ContactReference, parameters: dict, experiment: Experiment) -> dict[str, np.ndarray]:
-    """Columns of a contact model's reference CSV: time, inputs and outputs at the row times."""
+    """Columns of a contact model's reference CSV: time, inputs and outputs at the row times.
+
+    Parameters
+    ----------
+    reference : ContactReference
+        The model.
+    parameters : dict
+        Parameter values by FMU name, SI units (the FMU's start values).
+    experiment : Experiment
+        The input signals.
+
+    Returns
+    -------
+    dict
+        ``"time"`` (s), then each input and output -> values, SI units.
+
+    Raises
+    ------
+    ModelicaExportError
+        The integration failed.
+    """
     simulate_model = _tissue_load if reference.model == "Vibrator.TissueLoad" else _vibrator_on_tissue
     columns = simulate_model(parameters, experiment)
     return {"time": experiment.times()} | {n: columns[n] for n in (*reference.inputs, *reference.outputs)}
@@ -376,7 +433,21 @@ def contact_response(reference: ContactReference, parameters: dict, experiment: 
 def as_state_space(model, inputs: list[str], outputs: list[str]):
     """A python-control state space of an analytic model: its matrices, or the SISO realisations
     of its transfer functions (output -> input -> (num, den)) side by side (not minimal, but
-    exact; python-control needs Slycot to convert a MIMO transfer function)."""
+    exact; python-control needs Slycot to convert a MIMO transfer function).
+
+    Parameters
+    ----------
+    model : StateSpace or dict
+        An :class:`~tendonvib.fmus.analytic.StateSpace`, or output -> input -> ``(num, den)``
+        in s (rad/s).
+    inputs, outputs : list of str
+        The names of the inputs and outputs, in order.
+
+    Returns
+    -------
+    control.StateSpace
+        The system, with named inputs and outputs.
+    """
     import control
 
     if isinstance(model, analytic.StateSpace):
@@ -400,13 +471,28 @@ def as_state_space(model, inputs: list[str], outputs: list[str]):
 
 
 def response(reference: Reference, parameters: dict, experiment: Experiment) -> dict[str, np.ndarray]:
-    """Columns of the reference CSV: time, inputs and outputs at the experiment's row times."""
+    """Columns of the reference CSV: time, inputs and outputs at the experiment's row times.
+
+    Parameters
+    ----------
+    reference : Reference
+        The model.
+    parameters : dict
+        Parameter values by FMU name, SI units (the FMU's start values).
+    experiment : Experiment
+        The input signals.
+
+    Returns
+    -------
+    dict
+        ``"time"`` (s), then each input and output -> values, SI units.
+    """
     system = as_state_space(reference.analytic(parameters), reference.inputs, reference.outputs)
     u, y = simulate(system, experiment, reference.inputs)
     return {"time": experiment.times()} | u | {name: y[i] for i, name in enumerate(reference.outputs)}
 
 
-def _check_requires(reference: Reference, parameters: dict) -> None:
+def _check_requires(reference: Reference | ContactReference, parameters: dict) -> None:
     for name, value in reference.requires.items():
         if parameters.get(name) != value:
             raise ModelicaExportError(
@@ -427,8 +513,20 @@ def _csv_text(columns: dict[str, np.ndarray]) -> str:
 
 
 def read_csv(path: Path | str) -> dict[str, np.ndarray]:
-    """A reference CSV as name -> column."""
+    """A reference CSV as name -> column.
+
+    Parameters
+    ----------
+    path : Path or str
+        The CSV (a header row of names, then numbers).
+
+    Returns
+    -------
+    dict
+        Column name -> values (SI units; ``time`` in s).
+    """
     data = np.genfromtxt(path, delimiter=",", names=True)
+    assert data.dtype.names is not None  # names=True: the header's
     return {name: np.asarray(data[name], dtype=float) for name in data.dtype.names}
 
 
@@ -511,7 +609,28 @@ def _contact_readme(reference: ContactReference, parameters: dict, units: dict, 
 
 
 def generate(model: str, fmu_path: Path | str | None = None) -> list[Path]:
-    """Write the readme and CSVs of one model (replacing them); returns the paths written."""
+    """Write the readme and CSVs of one model (replacing them); returns the paths written.
+
+    Parameters
+    ----------
+    model : str
+        Fully qualified Modelica class name, one of :data:`REFERENCES` or
+        :data:`CONTACT_REFERENCES`.
+    fmu_path : Path or str or None, optional
+        The FMU whose parameter start values are used; None: built (or fetched from the cache)
+        by :func:`~tendonvib.fmus.build.build_fmu`.
+
+    Returns
+    -------
+    list of Path
+        The CSVs, then the readme.
+
+    Raises
+    ------
+    ModelicaExportError
+        The model is in :data:`EXCLUDED` or has no reference, its parameters break the
+        analytic model's assumptions, or the integration failed.
+    """
     from fmpy import read_model_description
 
     from tendonvib.fmus.build import build_fmu
@@ -546,7 +665,19 @@ def generate(model: str, fmu_path: Path | str | None = None) -> list[Path]:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m tendonvib.fmus.reference [MODEL ...]``: regenerate the reference results (all models
-    that have them by default); prints each file written."""
+    that have them by default); prints each file written.
+
+    Parameters
+    ----------
+    argv : list of str or None, optional
+        Modelica model names; None: ``sys.argv[1:]``; none given: every model of
+        :data:`~tendonvib.fmus.build.MODELS` not in :data:`EXCLUDED`.
+
+    Returns
+    -------
+    int
+        The exit code, 0.
+    """
     from tendonvib.fmus.build import MODELS
 
     models = list(argv if argv is not None else sys.argv[1:]) or [m for m in MODELS if m not in EXCLUDED]

@@ -7,15 +7,15 @@ claims
     another run of the model (``"model"``) or a criterion of a study (``"criterion"``). A claim
     has the measure of the difference (``points``: value - reference; ``relative``: value /
     reference - 1; ``absolute``: value - reference in the value's unit), its test (``within``:
-    ``|difference| <= band``; ``at_most``: ``difference <= band``; ``above``: ``difference >
-    band``; ``same_sign``: value and reference of one sign), the stated tolerance and, where the
-    results hold one, the Monte Carlo spread of the value: ``band = tolerance + COVERAGE *
-    spread``. ``holds`` is the test's outcome (False for a value that does not exist, such as a
-    settling time never reached); ``value_from`` and ``reference_from`` are where the numbers
-    are in the JSON files, when they are stored there. ``group`` is the paper's statement the
-    claim tests (a key of :data:`STATEMENT_GROUPS`) or, for the model's own findings, a group
-    of its own. A statement of the paper that no run here tests is a claim with ``tested =
-    False`` and no number.
+    ``|difference| <= band``; ``at_most``: ``difference <= band``; ``at_least``: ``difference >=
+    -band``; ``above``: ``difference > band``; ``same_sign``: value and reference of one sign),
+    the stated tolerance and, where the results hold one, the Monte Carlo spread of the value:
+    ``band = tolerance + COVERAGE * spread``. ``holds`` is the test's outcome (False for a value
+    that does not exist, such as a settling time never reached); ``value_from`` and
+    ``reference_from`` are where the numbers are in the JSON files, when they are stored there.
+    ``group`` is the paper's statement the claim tests (a key of :data:`STATEMENT_GROUPS`) or,
+    for the model's own findings, a group of its own. A statement of the paper that no run here
+    tests is a claim with ``tested = False`` and no number.
 causes
     A statement of what makes a difference in the model, with the runs that show it
     (``evidence``, paths in the JSON files) and the claims it rests on (``support``): ``shown``
@@ -85,16 +85,92 @@ STATEMENT_GROUPS = {
     "drive": ("drive", ""),
 }
 
+__all__ = [
+    "COVERAGE",
+    "FLAT_POINTS",
+    "PARAM_TOL",
+    "EXACT_TOL",
+    "PREDICTION_POINTS",
+    "RESONANCE_TOL_HZ",
+    "ENVELOPE_TOL",
+    "LEAD_TOL_DEG",
+    "LEAD_MATCH_DEG",
+    "BASE_POINTS",
+    "MODELS",
+    "SIDES",
+    "PARAMS",
+    "SYMBOL",
+    "STATEMENT_GROUPS",
+    "SECTIONS",
+    "TOLERANCES",
+    "relative",
+    "lookup",
+    "has",
+    "spread_of",
+    "difference",
+    "passes",
+    "Ledger",
+    "flat_run",
+    "table1",
+    "fig2",
+    "filters",
+    "table2",
+    "detached",
+    "feedforward",
+    "small_displacement",
+    "encoder_mass",
+    "control",
+    "all_comparisons",
+]
+
 _STEP = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 
 
 def relative(value: float, reference: float) -> float:
-    """``value / reference - 1``."""
+    """``value / reference - 1``.
+
+    Parameters
+    ----------
+    value, reference : float
+        The two numbers, one unit.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> round(relative(1.05, 1.0), 12)
+    0.05
+    """
     return value / reference - 1.0
 
 
 def lookup(results: dict, path: str):
-    """The value at ``path`` (see the module's docstring) in ``results``; KeyError if there is none."""
+    """The value at a path of the results.
+
+    Parameters
+    ----------
+    results : dict
+        Result name -> the data of its JSON file.
+    path : str
+        ``<result>.<key>.<key>[<index>]`` (see the module's docstring).
+
+    Returns
+    -------
+    object
+        The value there.
+
+    Raises
+    ------
+    KeyError
+        There is none.
+
+    Examples
+    --------
+    >>> lookup({"table1": {"held": {"analog_pct": [33.1, 33.4]}}}, "table1.held.analog_pct[1]")
+    33.4
+    """
     node = results
     for key, index in _STEP.findall(path):
         try:
@@ -105,7 +181,24 @@ def lookup(results: dict, path: str):
 
 
 def has(results: dict, path: str) -> bool:
-    """Does ``path`` exist in ``results``?"""
+    """Does ``path`` exist in ``results``?
+
+    Parameters
+    ----------
+    results : dict
+        Result name -> the data of its JSON file.
+    path : str
+        A path (see :func:`lookup`).
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> has({"valve": {"seed": 2010}}, "valve.seed"), has({"valve": {}}, "valve.seed")
+    (True, False)
+    """
     try:
         lookup(results, path)
     except KeyError:
@@ -114,24 +207,80 @@ def has(results: dict, path: str) -> bool:
 
 
 def spread_of(results: dict, path: str) -> float | None:
-    """The Monte Carlo spread (standard deviation) of the value at ``path``; None without one."""
+    """The Monte Carlo spread (standard deviation) of the value at ``path``, read at the same path
+    under its result's ``spread`` key.
+
+    Parameters
+    ----------
+    results : dict
+        Result name -> the data of its JSON file.
+    path : str
+        A path (see :func:`lookup`).
+
+    Returns
+    -------
+    float or None
+        The spread, in the value's unit; None without one.
+    """
     name, _, rest = path.partition(".")
     spread = f"{name}.spread.{rest}"
     return float(lookup(results, spread)) if rest and has(results, spread) else None
 
 
 def difference(value: float, reference: float, measure: str) -> float:
-    """The difference of a claim (see the module's docstring)."""
+    """The difference of a claim (see the module's docstring).
+
+    Parameters
+    ----------
+    value, reference : float
+        The claim's value and reference.
+    measure : str
+        ``"relative"`` (``value / reference - 1``), or ``"points"`` and ``"absolute"``
+        (``value - reference``).
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> round(difference(29.7, 33.8, "points"), 12), round(difference(2.0, 1.6, "relative"), 12)
+    (-4.1, 0.25)
+    """
     return relative(value, reference) if measure == "relative" else value - reference
 
 
-def passes(test: str, value: float | None, reference: float, d: float | None, band: float) -> bool:
-    """The outcome of a claim's test (see the module's docstring)."""
+def passes(test: str, value: float | None, reference: float | None, d: float | None, band: float) -> bool:
+    """The outcome of a claim's test (see the module's docstring).
+
+    Parameters
+    ----------
+    test : str
+        ``"within"``, ``"at_most"``, ``"at_least"``, ``"above"`` or ``"same_sign"``.
+    value : float or None
+        The claim's value (None: it does not exist, and the test fails).
+    reference : float
+        The claim's reference.
+    d : float or None
+        The difference (:func:`difference`).
+    band : float
+        The tolerance widened by the spread, in the difference's unit.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> passes("within", 29.7, 33.8, -4.1, 5.0), passes("at_most", 0.3, 0.1, 0.2, 0.0)
+    (True, False)
+    """
     if value is None:
         return False
+    assert reference is not None and d is not None  # a value has both
     if test == "same_sign":
         return value * reference > 0
-    return {"within": abs(d) <= band, "at_most": d <= band, "above": d > band}[test]
+    return {"within": abs(d) <= band, "at_most": d <= band, "at_least": d >= -band, "above": d > band}[test]
 
 
 class Ledger:
@@ -178,7 +327,10 @@ class Ledger:
         where = v_from or how.get("spread_at")
         spread = spread_of(self.results, where) if where else None
         band = tolerance + (COVERAGE * spread if spread else 0.0)
-        d = None if v is None else difference(v, r, measure)
+        d = None
+        if v is not None:
+            assert r is not None  # a claim has its reference
+            d = difference(v, r, measure)
         self.claims[cid] = {
             "id": cid,
             "group": group,
@@ -204,7 +356,20 @@ class Ledger:
         return self.claims[cid]
 
     def untested(self, cid: str, group: str, label: str, needs: str) -> dict:
-        """Add a statement of the paper that no run here tests: ``needs`` says what would."""
+        """Add a statement of the paper that no run here tests.
+
+        Parameters
+        ----------
+        cid, group, label : str
+            Its id, its group, and its name in the report's tables.
+        needs : str
+            What would test it.
+
+        Returns
+        -------
+        dict
+            The claim (``tested`` False, ``holds`` False).
+        """
         self.claims[cid] = {
             "id": cid,
             "group": group,
@@ -219,8 +384,20 @@ class Ledger:
     def cause(self, cid: str, group: str, evidence: list[str], support: Callable[[], list[dict]] | None = None) -> dict:
         """Add a cause: shown, contradicted or a hypothesis (see the module's docstring).
 
-        ``support`` makes the claims it rests on; it is called only when every run of
-        ``evidence`` is there.
+        Parameters
+        ----------
+        cid, group : str
+            Its id and its group.
+        evidence : list of str
+            Paths in the results of the runs that show it (empty: no run tests it).
+        support : callable or None
+            Makes the claims it rests on; it is called only when every run of ``evidence`` is there.
+
+        Returns
+        -------
+        dict
+            The cause: ``status``, ``evidence``, ``missing`` (the paths not in the results) and
+            ``support`` (the claims' ids).
         """
         missing = [p for p in evidence if not has(self.results, p)]
         claims = support() if support is not None and evidence and not missing else []
@@ -239,8 +416,26 @@ class Ledger:
         return self.causes[cid]
 
     def params(self, prefix: str, group: str, label: str, row: str, ref: str, tol: float, **how) -> list[dict]:
-        """A claim per parameter of Eq. (3), relative, between the rows at paths ``row`` and ``ref``;
-        ``short`` (in ``how``) names the row in the claims' short labels."""
+        """A claim per parameter of Eq. (3) (:data:`PARAMS`), relative, between two rows.
+
+        Parameters
+        ----------
+        prefix : str
+            The claims' ids are ``<prefix>.<parameter>``.
+        group, label : str
+            Their group, and their name in the report's tables (the parameter's symbol appended).
+        row, ref : str
+            Paths of the row and of its reference row in the results.
+        tol : float
+            Tolerance, a fraction.
+        **how
+            As :meth:`claim`'s; ``short`` names the row in the claims' short labels.
+
+        Returns
+        -------
+        list of dict
+            The claims, in the order of :data:`PARAMS`.
+        """
         short = how.pop("short", "")
         return [
             self.claim(f"{prefix}.{k}", group, f"{label}, {SYMBOL[k]}", f"{row}.{k}", f"{ref}.{k}", tol,
@@ -250,8 +445,28 @@ class Ledger:
 
 
 def flat_run(values: list[float], labels: list, points: float = FLAT_POINTS) -> dict:
-    """How far down a column stays within ``points`` of its first value: the last label of that
-    run, the first label outside it (None if none) and its change, and the largest change inside."""
+    """How far down a column stays within ``points`` of its first value.
+
+    Parameters
+    ----------
+    values : list of float
+        The column, percent.
+    labels : list
+        Its rows' labels.
+    points : float
+        Percentage points.
+
+    Returns
+    -------
+    dict
+        ``down_to`` (the last label of that run), ``max_change`` (the largest change inside it),
+        ``first_outside`` (the first label outside it, None if none) and ``change`` (its change).
+
+    Examples
+    --------
+    >>> flat_run([29.7, 29.4, 31.5, 75.9], [20000, 1000, 100, 66.7])["first_outside"]
+    66.7
+    """
     inside = 0
     while inside + 1 < len(values) and abs(values[inside + 1] - values[0]) <= points:
         inside += 1
@@ -318,7 +533,19 @@ def _table1_causes(L: Ledger, t1: dict, flat: dict) -> None:
 
 def table1(L: Ledger) -> dict:
     """Table I: every row of every column against the paper's, the flatness of each column, the
-    causes of the level and of the digital rise, and which columns reproduce each row."""
+    causes of the level and of the digital rise, and which columns reproduce each row.
+
+    Parameters
+    ----------
+    L : Ledger
+        The ledger of the reproduction's results; the claims and causes are added to it.
+
+    Returns
+    -------
+    dict
+        ``flat`` (:func:`flat_run` of each column and the paper's), ``rows`` (the columns that
+        reproduce each row), ``one_model_for_all_rows``, ``rows_no_model_reproduces``.
+    """
     t1 = L.results["table1"]
     labels = t1["labels"]
     rows = _table1_rows(L, t1)
@@ -334,7 +561,18 @@ def table1(L: Ledger) -> dict:
 
 def fig2(L: Ledger) -> dict:
     """Fig. 2's inset: each integrated trace's lead over the encoder against indistinguishable
-    traces, and against its chain's analytic phase there."""
+    traces, and against its chain's analytic phase there.
+
+    Parameters
+    ----------
+    L : Ledger
+        The ledger of the reproduction's results; the claims and causes are added to it.
+
+    Returns
+    -------
+    dict
+        Empty: the claims and the cause are in ``L``.
+    """
     if not has(L.results, "table1.fig2_inset"):
         return {}
     for s in SIDES:
@@ -365,7 +603,18 @@ def fig2(L: Ledger) -> dict:
 
 def filters(L: Ledger) -> dict:
     """Section II-D: is the paper's pick within :data:`FLAT_POINTS` of the best choice, without
-    and with sensor noise; section III-A's noise observation (not tested)."""
+    and with sensor noise; section III-A's noise observation (not tested).
+
+    Parameters
+    ----------
+    L : Ledger
+        The ledger of the reproduction's results; the claims and causes are added to it.
+
+    Returns
+    -------
+    dict
+        ``noise_free`` and ``noisy``: ``paper_pick_is_best``, ``best``, ``paper_pick_pct``.
+    """
     fs = L.results["filters"]
     for part, prefix in (("noise_free", "filters"), ("noisy", "filters.noisy")):
         L.claim(f"filters.{part}", "filters", f"the paper's filter against the best, {part.replace('_', '-')}",
@@ -399,7 +648,19 @@ def _table2_rows(L: Ledger, t2: dict, bands: list[str]) -> None:
 def table2(L: Ledger) -> dict:
     """Table II: the paper-method rows against the paper's in each fit band (the first is the
     paper's), the direction of integration's change, the bands against each other, the
-    pipeline's rows and the chains' share of the bias."""
+    pipeline's rows and the chains' share of the bias.
+
+    Parameters
+    ----------
+    L : Ledger
+        The ledger of the reproduction's results; the claims and causes are added to it.
+
+    Returns
+    -------
+    dict
+        ``bands``, ``closer_band`` and ``worst_integrated_relative`` (per band, the largest relative
+        difference of an integrated row's parameter).
+    """
     t2 = L.results["table2"]
     bands = list(t2["paper_method"])
     _table2_rows(L, t2, bands)
@@ -417,12 +678,23 @@ def table2(L: Ledger) -> dict:
                                            against="model", reference_label="the encoder's {r}", by_construction=True)
     ])  # fmt: skip
     worst = {b: max(abs(L.claims[f"table2.{b}.{n}.{k}"]["difference"]) for n in SIDES for k in PARAMS) for b in bands}
-    return {"bands": bands, "closer_band": min(worst, key=worst.get), "worst_integrated_relative": worst}
+    return {"bands": bands, "closer_band": min(worst, key=worst.__getitem__), "worst_integrated_relative": worst}
 
 
 def detached(L: Ledger) -> dict:
     """Eq. (4): the paper-method digital rows and the pipeline's rows against it; the paper's
-    method's bias here against Table II's; the resonances."""
+    method's bias here against Table II's; the resonances.
+
+    Parameters
+    ----------
+    L : Ledger
+        The ledger of the reproduction's results; the claims and causes are added to it.
+
+    Returns
+    -------
+    dict
+        ``bands``: the fit bands.
+    """
     det, t2 = L.results["detached"], L.results["table2"]
     bands = list(det["paper_method"])
     for b in bands:
@@ -460,7 +732,18 @@ def feedforward(L: Ledger) -> dict:
     """Fig. 5: each model's true envelope against a sustained amplitude, within
     :data:`ENVELOPE_TOL`; the command against the DAC; Eq. (4)'s own drive at the top of the
     profile; what separates the runs. The first run is the paper-method model's; the others'
-    models come through the simulated circuits' own chains, so their runs hold by construction."""
+    models come through the simulated circuits' own chains, so their runs hold by construction.
+
+    Parameters
+    ----------
+    L : Ledger
+        The ledger of the reproduction's results; the claims and causes are added to it.
+
+    Returns
+    -------
+    dict
+        ``labels`` (the runs' models) and ``eq4_drive_V`` (Eq. (4)'s drive at the top of the profile, V).
+    """
     ff = L.results["feedforward"]
     amplitude = paper.FEEDFORWARD["amplitude_mm"]
     labels = list(ff["runs"])
@@ -497,7 +780,19 @@ def _within_the_dac(L: Ledger, key: str, cause: str, text: str, volts, dac="feed
 
 def small_displacement(L: Ledger) -> dict:
     """Small displacements: digital against analog at the system's ADC (the paper: digital the
-    less accurate); quantization's share, the paper's cause; the effect of bits and noise."""
+    less accurate); quantization's share, the paper's cause; the effect of bits and noise.
+
+    Parameters
+    ----------
+    L : Ledger
+        The ledger of the reproduction's results; the claims and causes are added to it.
+
+    Returns
+    -------
+    dict
+        ``nominal`` (each side's error at the system's ADC, %), ``bits_matter`` and ``noise_matters``
+        (each side's change beyond :data:`FLAT_POINTS`).
+    """
     sd = L.results["small_displacement"]
     i, last = sd["adc_bits"].index(sd["nominal_adc_bits"]), len(sd["adc_bits"]) - 1
     digital = f"small_displacement.by_bits.digital_pct[{i}]"
@@ -518,7 +813,19 @@ def small_displacement(L: Ledger) -> dict:
 
 
 def encoder_mass(L: Ledger) -> dict:
-    """Encoder-mass sweep: do resonance and bandwidth fall monotonically with mass; the two setups."""
+    """Encoder-mass sweep: do resonance and bandwidth fall monotonically with mass; the two setups.
+
+    Parameters
+    ----------
+    L : Ledger
+        The ledger of the reproduction's results; the claims and causes are added to it.
+
+    Returns
+    -------
+    dict
+        ``resonance_falls``, ``bandwidth_falls``, ``failed_points``, ``detached_hz`` and ``nominal_hz``
+        (the resonances of the two setups, Hz).
+    """
     em = L.results["encoder_mass"]
     rows = [r for r in em["rows"] if not r["error"]]
     res = [r["resonance_hz"] for r in rows]
@@ -592,7 +899,18 @@ def control(L: Ledger) -> dict:
     """The amplitude-control study (``control``: its loads; ``setup.control``: its settings)
     against its criteria (the band, the DAC, the settling time),
     the feedforward against Fig. 5's sustained amplitude, and the causes of the misses and of
-    the sensing's error."""
+    the sensing's error.
+
+    Parameters
+    ----------
+    L : Ledger
+        The ledger of the reproduction's results; the claims and causes are added to it.
+
+    Returns
+    -------
+    dict
+        ``controllers``: the study's controllers.
+    """
     s, loads = L.results["setup"]["control"], L.results["control"]
     controllers = list(next(iter(loads.values())))
     _control_claims(L, s, loads, controllers)
@@ -633,8 +951,19 @@ TOLERANCES = {
 
 
 def all_comparisons(results: dict) -> dict:
-    """Every comparison of a reproduction's results (the content of ``conclusions.json``): each
-    section's verdicts, the claims, the causes and the tolerances."""
+    """Every comparison of a reproduction's results (the content of ``conclusions.json``).
+
+    Parameters
+    ----------
+    results : dict
+        Result name -> the data of its JSON file; a section whose result is missing is left out.
+
+    Returns
+    -------
+    dict
+        Each section's verdicts (by the names of :data:`SECTIONS`), ``claims`` and ``causes`` (by
+        id) and ``tolerances`` (:data:`TOLERANCES`).
+    """
     L = Ledger(results)
     out = {name: f(L) for name, (needs, f) in SECTIONS.items() if needs in results}
     return out | {"claims": L.claims, "causes": L.causes, "tolerances": TOLERANCES}

@@ -48,6 +48,7 @@ import time
 import tomllib
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -56,6 +57,25 @@ from tendonvib.cosim.master import simulate
 from tendonvib.cosim.system import load_config, load_system
 from tendonvib.errors import ConfigError
 from tendonvib.signals.sources import FrequencyProfile
+
+__all__ = [
+    "LOADS",
+    "CONTROLLERS",
+    "SETTLE_S",
+    "BAND_PCT",
+    "WINDOW_CYCLES",
+    "FIGURE_RATE_HZ",
+    "named_loads",
+    "profile_times",
+    "system_config",
+    "digital_response",
+    "reference_amplitude",
+    "run_experiment",
+    "default_model",
+    "control_study",
+    "figure_name",
+    "control_figures",
+]
 
 LOADS = ("unloaded", "soft", "nominal", "stiff", "step")
 CONTROLLERS = ("feedforward", "amplitude", "displacement")
@@ -80,7 +100,23 @@ def named_loads() -> tuple[dict[str, dict[str, float]], dict[str, str]]:
 
 
 def profile_times(duration_s: float) -> list[float]:
-    """Fig. 5's profile over ``duration_s``: 20 Hz for a tenth, the ramp, 100 Hz for the last tenth."""
+    """Fig. 5's profile over ``duration_s``: 20 Hz for a tenth, the ramp, 100 Hz for the last tenth.
+
+    Parameters
+    ----------
+    duration_s : float
+        The run's duration, s.
+
+    Returns
+    -------
+    list of float
+        The profile's corner times, s (frequencies 20, 20, 100, 100 Hz).
+
+    Examples
+    --------
+    >>> profile_times(10.0)
+    [0.0, 1.0, 9.0, 10.0]
+    """
     return [0.0, 0.1 * duration_s, 0.9 * duration_s, duration_s]
 
 
@@ -91,10 +127,46 @@ def _drop_load(config: dict) -> None:
     config["record"] = {k: v for k, v in config["record"].items() if not v["from"].startswith("load.")}
 
 
-def system_config(load: str, controller: str, duration_s: float, model: dict | None = None) -> dict:
+def system_config(
+    load: str,
+    controller: str,
+    duration_s: float,
+    model: dict | None = None,
+    rig: int | None = None,
+    calibration: dict | None = None,
+) -> dict:
     """The system of one experiment: the controller's ready system with the load, the profile,
     the duration and (optionally) the feedforward's model set; ``step`` changes the soft load
-    to the stiff one at half the duration."""
+    to the stiff one at half the duration.
+
+    Parameters
+    ----------
+    load : str
+        One of :data:`LOADS`.
+    controller : str
+        ``"feedforward"``, ``"amplitude"`` or ``"displacement"``.
+    duration_s : float
+        The run's duration, s.
+    model : dict, optional
+        The feedforward's model, Eq. (3) in m/V: ``K_m_per_V``, ``zeta``, ``wn_rad_s`` (rad/s);
+        default: the ready system's.
+    rig : int, optional
+        The seed of the rig the run is made on (None: the ideal rig).
+    calibration : dict, optional
+        The controller senses with this chain calibration
+        (:func:`~tendonvib.analysis.calibration.calibrate_chain`'s result) instead of the nominal
+        chain.
+
+    Returns
+    -------
+    dict
+        The system's configuration.
+
+    Raises
+    ------
+    ConfigError
+        An unknown load or controller, or a duration that is not a positive number.
+    """
     if load not in LOADS:
         raise ConfigError(f"unknown load {load!r} (known: {', '.join(LOADS)})")
     if controller not in SYSTEMS:
@@ -108,6 +180,12 @@ def system_config(load: str, controller: str, duration_s: float, model: dict | N
     options["profile"] = {"times_s": profile_times(duration_s), "freqs_hz": [20.0, 20.0, 100.0, 100.0]}
     if model is not None:
         options["model"] = {k: float(model[k]) for k in ("K_m_per_V", "zeta", "wn_rad_s")}
+    if rig is not None:
+        config["rig"] = {"seed": int(rig)}
+    if calibration is not None:
+        from tendonvib.analysis.calibration import sensing_calibration
+
+        options.setdefault("sensing", {})["calibration"] = sensing_calibration(calibration)
     loads, _ = named_loads()
     if load == "unloaded":
         _drop_load(config)
@@ -121,9 +199,22 @@ def system_config(load: str, controller: str, duration_s: float, model: dict | N
 
 
 def digital_response(config: dict, f_hz) -> np.ndarray:
-    """The known response of a system's ``digital_mm`` channel per mm of cone displacement at
-    ``f_hz``: the digital path of the rig of its configuration (:class:`~tendonvib.cosim.rig.Rig`:
-    the conditioning board, the integrating block's cascade and its sensitivity)."""
+    """The known response of a system's ``digital_mm`` channel per mm of cone displacement: the
+    digital path of the rig of its configuration (:class:`~tendonvib.cosim.rig.Rig`: the
+    conditioning board, the integrating block's cascade and its sensitivity).
+
+    Parameters
+    ----------
+    config : dict
+        A system's configuration.
+    f_hz : float or array_like
+        Frequency, Hz.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex response, mm per mm.
+    """
     from tendonvib.cosim.rig import Rig
 
     return Rig.from_config(config).channel("digital_mm").scaled(1e-3, "m_per_unit", "mm").response(f_hz)
@@ -142,8 +233,28 @@ def _centred_average(z: np.ndarray, phase: np.ndarray) -> np.ndarray:
 
 
 def reference_amplitude(x: np.ndarray, phase: np.ndarray) -> np.ndarray:
-    """Complex amplitude of ``x`` at the reference ``phase`` (rad), centred over
-    ``WINDOW_CYCLES`` cycles (NaN where the window leaves the record): ``x = Im(A exp(j phase))``."""
+    """Complex amplitude ``A`` of ``x = Im(A exp(j phase))`` at the reference's phase, averaged
+    over a window of :data:`WINDOW_CYCLES` cycles centred on each sample (see the module).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        The signal, any unit.
+    phase : numpy.ndarray
+        The reference's phase at the same samples, rad (increasing).
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex amplitude, the unit of ``x``; NaN where the window leaves the record.
+
+    Examples
+    --------
+    >>> phase = 2 * np.pi * 20.0 * np.arange(4000) / 20000.0
+    >>> a = reference_amplitude(0.5 * np.sin(phase), phase)
+    >>> round(float(abs(a[2000])), 6), bool(np.isnan(a[0]))
+    (0.5, True)
+    """
     z = 2j * np.asarray(x, dtype=complex) * np.exp(-1j * phase)
     for _ in range(WINDOW_CYCLES):
         z = _centred_average(z, phase)
@@ -182,9 +293,38 @@ def _metrics(t, true_amp, sensed_amp, command, profile, step_s) -> dict:
     }
 
 
-def run_experiment(load: str, controller: str, duration_s: float, model: dict | None = None) -> tuple[dict, dict]:
-    """One load and one controller: (figures, arrays for the plots)."""
-    config = system_config(load, controller, duration_s, model)
+def run_experiment(
+    load: str, controller: str, duration_s: float, model: dict | None = None, **rig
+) -> tuple[dict, dict]:
+    """Run one load under one controller and measure it (see the module).
+
+    Parameters
+    ----------
+    load : str
+        One of :data:`LOADS`.
+    controller : str
+        ``"feedforward"``, ``"amplitude"`` or ``"displacement"``.
+    duration_s : float
+        The run's duration, s.
+    model : dict, optional
+        The feedforward's model (:func:`system_config`).
+    **rig
+        :func:`system_config`'s ``rig`` and ``calibration``.
+
+    Returns
+    -------
+    (figures, arrays)
+        ``figures``: the run's measures (see the module's docstring), with ``worst_dev_pct``,
+        ``worst_at_hz``, ``base_motion_pct``, ``min_contact_N`` on a load and ``wall_s``.
+        ``arrays``: ``t_s`` (s), ``amplitude_mm`` (mm) and ``frequency_hz`` (Hz) at
+        :data:`FIGURE_RATE_HZ`.
+
+    Raises
+    ------
+    ConfigError
+        An unknown load or controller.
+    """
+    config = system_config(load, controller, duration_s, model, **rig)
     system = load_system(config)
     t0 = time.perf_counter()
     run = simulate(system)
@@ -248,7 +388,7 @@ def control_study(quick: bool = False, model: dict | None = None, progress=None)
     duration = 5.0 if quick else 10.0
     model = default_model() if model is None else {k: float(model[k]) for k in ("K_m_per_V", "zeta", "wn_rad_s")}
     _, descriptions = named_loads()
-    data = {
+    data: dict[str, Any] = {
         "settings": {
             "duration_s": duration,
             "profile": {"times_s": profile_times(duration), "freqs_hz": [20.0, 20.0, 100.0, 100.0]},
@@ -281,13 +421,50 @@ def control_study(quick: bool = False, model: dict | None = None, progress=None)
 
 
 def figure_name(load: str) -> str:
-    """File name of a load's envelope figure."""
+    """File name of a load's envelope figure.
+
+    Parameters
+    ----------
+    load : str
+        One of :data:`LOADS`.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> figure_name("soft")
+    'control_soft.png'
+    """
     return f"control_{load}.png"
 
 
 def control_figures(data: dict, arrays: dict, out_dir: Path | str, force: bool = False) -> list[Path]:
     """One figure per load: the true amplitude under every controller, the +-5 % band, the
-    settling left out, and the reference frequency; saved as ``control_<load>.png``."""
+    settling left out, and the reference frequency; saved as ``control_<load>.png``.
+
+    Parameters
+    ----------
+    data : dict
+        :func:`control_study`'s data (its ``settings``).
+    arrays : dict
+        :func:`control_study`'s arrays.
+    out_dir : path-like
+        Folder of the figures.
+    force : bool
+        Replace existing figures.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The figures written, in the order of :data:`LOADS`.
+
+    Raises
+    ------
+    OutputError
+        A figure exists and ``force`` is false, or it cannot be written.
+    """
     import matplotlib.pyplot as plt
 
     from tendonvib.analysis.plots import new_figure, save_figure

@@ -10,6 +10,7 @@ the runs (``run.attrs["daq_rate_hz"]``), never typed here.
 from __future__ import annotations
 
 import copy
+from typing import Any
 
 import numpy as np
 
@@ -20,6 +21,27 @@ from tendonvib.signals.integration import integrate_acceleration
 from tendonvib.signals.metrics import percent_error
 from tendonvib.signals.sources import FrequencyProfile
 
+__all__ = [
+    "SWEEP_SYSTEM",
+    "EXTRA_FILTERS",
+    "FILTER_NOISE",
+    "system_config",
+    "run",
+    "rate_of",
+    "sweep_config",
+    "sweep_duration",
+    "add_sensor_noise",
+    "amplifier_gain",
+    "nominal",
+    "setup",
+    "eq1",
+    "filter_study",
+    "feedforward_model",
+    "feedforward",
+    "encoder_mass",
+    "small_displacement",
+]
+
 #: Table I's ready system (the 1-50 Hz sweep, encoder attached).
 SWEEP_SYSTEM = "sweep-encoder"
 #: Beyond the paper's choices: order 3 at 1 Hz, for its remark that higher orders lead the phase more.
@@ -29,7 +51,19 @@ FILTER_NOISE = 3e-3
 
 
 def system_config(name: str, duration_s: float | None = None) -> dict:
-    """A ready system's configuration (a copy, to change), with ``duration_s`` set if given."""
+    """A ready system's configuration (a copy, to change).
+
+    Parameters
+    ----------
+    name : str
+        The ready system's name (``tendonvib/cosim/configs``).
+    duration_s : float, optional
+        The run's duration, s (default: the system's own).
+
+    Returns
+    -------
+    dict
+    """
     config = copy.deepcopy(load_config(name))
     if duration_s is not None:
         config["duration_s"] = duration_s
@@ -37,17 +71,52 @@ def system_config(name: str, duration_s: float | None = None) -> dict:
 
 
 def run(config: dict):
-    """Simulate a system configuration; the :class:`~tendonvib.channels.Channels` of the run."""
+    """Simulate a system configuration, in memory.
+
+    Parameters
+    ----------
+    config : dict
+        A system's configuration.
+
+    Returns
+    -------
+    Channels
+        The run (:class:`~tendonvib.channels.Channels`).
+    """
     return simulate(load_system(config))
 
 
 def rate_of(run_) -> float:
-    """The DAQ rate a run was recorded at, Hz."""
+    """The DAQ rate a run was recorded at.
+
+    Parameters
+    ----------
+    run_ : Channels
+        A run.
+
+    Returns
+    -------
+    float
+        Rate, Hz.
+    """
     return float(run_.attrs["daq_rate_hz"])
 
 
 def sweep_config(duration_s: float, rate_hz: float | None = None) -> dict:
-    """Table I's sweep system over ``duration_s`` (the swept sine's own duration too), at ``rate_hz``."""
+    """Table I's sweep system (:data:`SWEEP_SYSTEM`).
+
+    Parameters
+    ----------
+    duration_s : float
+        The run's and the swept sine's duration, s.
+    rate_hz : float, optional
+        The DAQ (loop) rate, Hz (default: the system's).
+
+    Returns
+    -------
+    dict
+        The configuration.
+    """
     config = system_config(SWEEP_SYSTEM, duration_s)
     config["components"]["source"]["options"]["duration_s"] = duration_s
     if rate_hz is not None:
@@ -56,23 +125,76 @@ def sweep_config(duration_s: float, rate_hz: float | None = None) -> dict:
 
 
 def sweep_duration(quick: bool) -> float:
-    """Table I's 30-s sweep (the paper's), or 10 s with ``quick``."""
+    """Table I's 30-s sweep (the paper's), or 10 s with ``quick``.
+
+    Parameters
+    ----------
+    quick : bool
+        The quick reproduction's shorter signal.
+
+    Returns
+    -------
+    float
+        Duration, s.
+
+    Examples
+    --------
+    >>> sweep_duration(False), sweep_duration(True)
+    (30.0, 10.0)
+    """
     return 10.0 if quick else paper.TABLE1_SWEEP["duration_s"]
 
 
 def add_sensor_noise(config: dict, density: float) -> dict:
-    """White noise of ``density`` (m/s^2/sqrt(Hz)) on both accelerometers."""
+    """Add white noise on both accelerometers of a system, in place.
+
+    Parameters
+    ----------
+    config : dict
+        A system's configuration.
+    density : float
+        Noise density on each accelerometer, m/s^2/sqrt(Hz).
+
+    Returns
+    -------
+    dict
+        ``config``.
+    """
     config.setdefault("noise", {}).update({"conditioning.a_cone": density, "conditioning.a_base": density})
     return config
 
 
 def amplifier_gain(system: str) -> float:
-    """The speaker's amplifier transconductance Ka (A/V) set in a ready system."""
+    """The speaker's amplifier transconductance Ka set in a ready system.
+
+    Parameters
+    ----------
+    system : str
+        The ready system's name.
+
+    Returns
+    -------
+    float
+        Ka, A/V.
+    """
     return float(load_config(system)["components"]["speaker"]["parameters"]["Ka"])
 
 
 def nominal(model: str, parameter: str) -> float:
-    """A parameter's start value in the Modelica source, read from the model's FMU."""
+    """A parameter's start value in the Modelica source, read from the model's FMU.
+
+    Parameters
+    ----------
+    model : str
+        The Modelica class, e.g. ``"Vibrator.EncoderSlide"``.
+    parameter : str
+        The parameter's name.
+
+    Returns
+    -------
+    float
+        The start value, in the parameter's Modelica unit (SI).
+    """
     from tendonvib.cosim.rig import start_values
 
     return start_values(model)[parameter]
@@ -93,7 +215,22 @@ def setup() -> dict:
 
 
 def eq1(run_, estimate: str, reference: str = "encoder_mm") -> float:
-    """Eq. (1) between two channels of a run, the paper's first seconds dropped."""
+    """Eq. (1) between two channels of a run, the paper's first 3 s dropped.
+
+    Parameters
+    ----------
+    run_ : Channels
+        A run.
+    estimate : str
+        The integrated channel, e.g. ``"analog_mm"``.
+    reference : str
+        The reference channel, in the same unit.
+
+    Returns
+    -------
+    float
+        Percent error, %.
+    """
     return percent_error(run_[estimate], run_[reference], rate_of(run_), paper.TABLE1_SWEEP["discard_s"])
 
 
@@ -110,10 +247,23 @@ def _filter_rows(run20k, choices) -> list[dict]:
 def filter_study(run20k) -> dict:
     """Section II-D: Eq. (1) for each Butterworth choice, integrating the 20-kHz sweep's
     acceleration channel offline, without and with accelerometer noise (a second run of the
-    same sweep)."""
+    same sweep, :data:`FILTER_NOISE`).
+
+    Parameters
+    ----------
+    run20k : Channels
+        Table I's first row's run (its configuration is run again with the noise).
+
+    Returns
+    -------
+    dict
+        ``choices`` (per choice: ``order``, ``fc_hz``, ``pct`` and ``paper_tested``), ``best`` and
+        ``paper_pick_pct``, and the same under ``noisy`` with ``noise_mps2_per_rtHz``.
+    """
     choices = (*paper.FILTER_CHOICES, *EXTRA_FILTERS)
     config = add_sensor_noise(copy.deepcopy(run20k.config), FILTER_NOISE)
-    out = {"choices": _filter_rows(run20k, choices), "noisy": {"choices": _filter_rows(run(config), choices)}}
+    out: dict[str, Any] = {"choices": _filter_rows(run20k, choices)}
+    out["noisy"] = {"choices": _filter_rows(run(config), choices)}
     out["noisy"]["noise_mps2_per_rtHz"] = FILTER_NOISE
     for part in (out, out["noisy"]):
         best = min(part["choices"], key=lambda r: r["pct"])
@@ -139,24 +289,49 @@ def _envelopes(run_, window) -> dict:
 
 
 def feedforward_model(fit_row: dict) -> dict:
-    """The feedforward's model (m/V) from a detached fit (mm/V): the static gain scaled from the
-    detached amplifier setting to the feedforward system's (its TOML explains why)."""
+    """The feedforward's model from a detached fit: the static gain scaled from the detached
+    amplifier setting to the feedforward system's (its TOML explains why).
+
+    Parameters
+    ----------
+    fit_row : dict
+        A fit's row: ``K_mm_per_V`` (mm/V), ``zeta``, ``wn_rad_s`` (rad/s).
+
+    Returns
+    -------
+    dict
+        Eq. (3) in m/V: ``K_m_per_V``, ``zeta``, ``wn_rad_s``.
+    """
     scale = amplifier_gain("feedforward") / amplifier_gain("multisine-detached")
     return {"K_m_per_V": fit_row["K_mm_per_V"] * 1e-3 * scale, "zeta": fit_row["zeta"], "wn_rad_s": fit_row["wn_rad_s"]}
 
 
 def feedforward(models: dict[str, dict], quick: bool = False) -> tuple[dict, dict]:
-    """Fig. 5: +-1 mm over the 20 -> 100 Hz profile under feedforward, once per model
-    (``models``: label -> Eq. (3) in m/V, see :func:`feedforward_model`); the arrays of the
-    first model's run go to the figures."""
+    """Fig. 5: +-1 mm over the 20 -> 100 Hz profile under feedforward, once per model; the arrays
+    of the first model's run go to the figures.
+
+    Parameters
+    ----------
+    models : dict
+        Label -> Eq. (3) in m/V (:func:`feedforward_model`).
+    quick : bool
+        A 4-s profile instead of 10 s.
+
+    Returns
+    -------
+    (data, arrays)
+        ``data`` (JSON-ready): ``profile_hz``, ``duration_s``, ``dac_range_V`` and ``runs`` (label ->
+        the model, ``max_command_V`` and the true, analog and digital envelopes, mm; the first
+        with ``ridge_rms_deviation_hz``). ``arrays``: the first run, its spectrogram and profile.
+    """
     from tendonvib.analysis.timefreq import spectrogram
 
     duration = 4.0 if quick else 10.0
     f0, f1 = paper.FEEDFORWARD["freqs_hz"]
     times = [0.0, 0.1 * duration, 0.9 * duration, duration]
     dac_range = float(system_config("feedforward")["daq"]["dac"]["range_V"])
-    out = {"profile_hz": [f0, f1], "duration_s": duration, "dac_range_V": dac_range, "runs": {}}
-    arrays = {}
+    out: dict[str, Any] = {"profile_hz": [f0, f1], "duration_s": duration, "dac_range_V": dac_range, "runs": {}}
+    arrays: dict[str, Any] = {}
     for label, model in models.items():
         config = system_config("feedforward", duration)
         options = config["components"]["source"]["options"]
@@ -180,13 +355,29 @@ def feedforward(models: dict[str, dict], quick: bool = False) -> tuple[dict, dic
 def encoder_mass(out_dir, quick: bool = False, workers: int = 2) -> dict:
     """Resonance, damping and -3 dB bandwidth vs encoder mass (0 = detached), 0 to 2x the
     nominal in 9 steps, from fits to the simulated FRF of the true cone displacement, run as a
-    Dask sweep (the ready ``encoder-mass`` sweep on 9 points) in ``out_dir/sweep-encoder-mass``."""
+    Dask sweep (the ready ``encoder-mass`` sweep on 9 points) in ``out_dir/sweep-encoder-mass``.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        Folder of the sweep's working folder.
+    quick : bool
+        A 6-s multisine instead of 20 s.
+    workers : int
+        Dask worker processes.
+
+    Returns
+    -------
+    dict
+        ``rows`` (per mass: ``mass_kg``, ``mass_rel``, ``resonance_hz``, ``zeta``, ``bandwidth_hz``,
+        ``error``), ``multisine_s`` (s) and ``engine``.
+    """
     from tendonvib.sweeps import sweep
     from tendonvib.sweeps.spec import load_sweep
 
     duration = 6.0 if quick else 20.0
     m_slide = nominal("Vibrator.EncoderSlide", "m_slide")
-    spec = load_sweep("encoder-mass").config | {"duration_s": duration}
+    spec: dict[str, Any] = load_sweep("encoder-mass").config | {"duration_s": duration}
     spec["parameters"] = [spec["parameters"][0] | {"values": list(np.linspace(0.0, 2 * m_slide, 9))}]
     del spec["parameters"][0]["range"]
     ds = sweep(spec, out_dir / "sweep-encoder-mass", workers=workers, progress=False)
@@ -213,11 +404,23 @@ def _window_pct(run_, name: str, window) -> float:
 def small_displacement(quick: bool = False) -> dict:
     """Eq. (1) in the small-displacement part of the sweep (22-26 s of 30 s, around 38-45 Hz,
     displacements near 0.05 mm: Fig. 2 near t = 24 s) against ADC resolution and accelerometer
-    noise, and with the ready system's ADC as the reference point."""
+    noise, and with the ready system's ADC as the reference point.
+
+    Parameters
+    ----------
+    quick : bool
+        A 10-s sweep instead of 30 s (the window scaled with it).
+
+    Returns
+    -------
+    dict
+        ``window_s`` (s), ``nominal_adc_bits``, ``adc_bits``, ``by_bits`` (``analog_pct``,
+        ``digital_pct`` per resolution, %), ``noise_mps2_per_rtHz`` and ``by_noise`` (per density).
+    """
     duration = sweep_duration(quick)
     window = (duration * 22 / 30, duration * 26 / 30)
     nominal_bits = int(load_config(SWEEP_SYSTEM)["daq"]["adc"]["bits"])
-    out = {
+    out: dict[str, Any] = {
         "window_s": list(window),
         "nominal_adc_bits": nominal_bits,
         "adc_bits": list(range(10, 17)),

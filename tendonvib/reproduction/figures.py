@@ -9,10 +9,25 @@ degrees, and curves that agree in the band overlay as in the paper.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from tendonvib.reproduction import paper
+
+__all__ = [
+    "PHASE_REFERENCE_HZ",
+    "NAMES",
+    "inset",
+    "fig2",
+    "table1_plot",
+    "filters_plot",
+    "fig3",
+    "fig4",
+    "fig5",
+    "mass_plot",
+    "small_plot",
+]
 
 #: Where the Bode phases are unwrapped from, Hz (inside 10-100 Hz).
 PHASE_REFERENCE_HZ = 20.0
@@ -31,6 +46,7 @@ NAMES = {
     "realism_filters": "realism_filters.png",
     "realism_noise": "realism_noise.png",
     "realism_small": "realism_small.png",
+    "realism_rigs": "realism_rigs.png",
 }
 
 
@@ -59,7 +75,20 @@ def inset(run20k) -> dict:
     """What Fig. 2's inset shows, measured: over :data:`~.paper.FIG2_INSET_S` of the sweep, each
     integrated trace's lead over the encoder's (degrees and ms) and its amplitude ratio, from
     least-squares fits at the sweep's phase; and the lead its chain's analytic response gives
-    at the sweep's mean frequency there (the rig of the run's configuration)."""
+    at the sweep's mean frequency there (the rig of the run's configuration).
+
+    Parameters
+    ----------
+    run20k : Channels
+        Table I's first row's run.
+
+    Returns
+    -------
+    dict
+        ``window_s`` (s), ``f_hz`` (the mean frequency, Hz), and per side (``analog``,
+        ``digital``): ``lead_deg`` (degrees), ``lead_ms`` (ms), ``amplitude_ratio`` and
+        ``chain_lead_deg`` (degrees).
+    """
     from tendonvib.cosim.rig import Rig
     from tendonvib.signals.sources import SweptSine
 
@@ -69,7 +98,7 @@ def inset(run20k) -> dict:
     phase, f = sweep.phase(t[window]), float(np.mean(sweep.frequency(t[window])))
     encoder = _sine_fit(run20k["encoder_mm"][window], phase)
     rig = Rig.from_config(run20k.config, fs_hz=float(run20k.attrs["daq_rate_hz"]))
-    out = {"window_s": list(paper.FIG2_INSET_S), "f_hz": f}
+    out: dict[str, Any] = {"window_s": list(paper.FIG2_INSET_S), "f_hz": f}
     for key in ("lead_deg", "lead_ms", "amplitude_ratio", "chain_lead_deg"):
         out[key] = {}
     for side in ("analog", "digital"):
@@ -82,7 +111,27 @@ def inset(run20k) -> dict:
 
 
 def fig2(run20k, out: Path, force: bool = False) -> Path:
-    """Fig. 2: the first row's encoder, analog and digital traces, with the paper's inset."""
+    """Fig. 2: the first row's encoder, analog and digital traces, with the paper's inset.
+
+    Parameters
+    ----------
+    run20k : Channels
+        Table I's first row's run.
+    out : pathlib.Path
+        Folder of the figures.
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+        The figure.
+
+    Raises
+    ------
+    OutputError
+        A figure exists and ``force`` is false, or it cannot be written.
+    """
     from tendonvib.analysis.plots import time_traces
 
     t = run20k["time_s"]
@@ -100,7 +149,27 @@ def fig2(run20k, out: Path, force: bool = False) -> Path:
 
 
 def table1_plot(t1: dict, out: Path, force: bool = False) -> Path:
-    """Table I: every column and the paper's against the loop rate."""
+    """Table I: every column and the paper's against the loop rate.
+
+    Parameters
+    ----------
+    t1 : dict
+        Table I's data (:func:`~.table1.table1`).
+    out : pathlib.Path
+        Folder of the figures.
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+        The figure.
+
+    Raises
+    ------
+    OutputError
+        A figure exists and ``force`` is false, or it cannot be written.
+    """
     from tendonvib.analysis.plots import new_figure, save_figure
 
     fig, axes = new_figure(2, 5.6)
@@ -123,7 +192,27 @@ def table1_plot(t1: dict, out: Path, force: bool = False) -> Path:
 
 
 def filters_plot(fs: dict, out: Path, force: bool = False) -> Path:
-    """The filter study: each Butterworth choice's error, without and with noise."""
+    """The filter study: each Butterworth choice's error, without and with noise.
+
+    Parameters
+    ----------
+    fs : dict
+        The filter study's data (:func:`~.experiments.filter_study`).
+    out : pathlib.Path
+        Folder of the figures.
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+        The figure.
+
+    Raises
+    ------
+    OutputError
+        A figure exists and ``force`` is false, or it cannot be written.
+    """
     from tendonvib.analysis.plots import new_figure, save_figure
 
     fig, ax = new_figure(1, 3.0)
@@ -144,7 +233,28 @@ def filters_plot(fs: dict, out: Path, force: bool = False) -> Path:
 
 def fig3(arrays: dict, out: Path, force: bool = False) -> tuple[Path, Path]:
     """Fig. 3 by the paper's method (H1, the fits of both bands of Table II's rows), and the
-    pipeline's chain-compensated estimates."""
+    pipeline's chain-compensated estimates.
+
+    Parameters
+    ----------
+    arrays : dict
+        The attached identification's arrays (``paper_method`` and ``pipeline``: ``frfs`` and
+        ``fits``).
+    out : pathlib.Path
+        Folder of the figures.
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    (pathlib.Path, pathlib.Path)
+        The two figures.
+
+    Raises
+    ------
+    OutputError
+        A figure exists and ``force`` is false, or it cannot be written.
+    """
     lit = arrays["paper_method"]
     fits = {f"{k}, fit {band}": v for band, by in lit["fits"].items() for k, v in by.items()}
     a = _bode(lit["frfs"], fits, out / NAMES["fig3"], "Fig. 3: encoder attached (the paper's method)", force)
@@ -157,7 +267,27 @@ def fig3(arrays: dict, out: Path, force: bool = False) -> tuple[Path, Path]:
 
 
 def fig4(arrays: dict, out: Path, force: bool = False) -> Path:
-    """Fig. 4 by the paper's method: the analog and digital fits of its band, the true cone, Eq. (4)."""
+    """Fig. 4 by the paper's method: the analog and digital fits of its band, the true cone, Eq. (4).
+
+    Parameters
+    ----------
+    arrays : dict
+        The detached identification's arrays (``paper_method`` and ``pipeline``).
+    out : pathlib.Path
+        Folder of the figures.
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+        The figure.
+
+    Raises
+    ------
+    OutputError
+        A figure exists and ``force`` is false, or it cannot be written.
+    """
     lit, exact = arrays["paper_method"], arrays["pipeline"]
     frfs = dict(lit["frfs"]) | {"true cone": exact["frfs"]["cone"]}
     band = next(iter(lit["fits"]))
@@ -166,7 +296,27 @@ def fig4(arrays: dict, out: Path, force: bool = False) -> Path:
 
 
 def fig5(extra: dict, out: Path, force: bool = False) -> tuple[Path, Path]:
-    """Fig. 5(a) the displacement under feedforward, (b) its spectrogram with the profile."""
+    """Fig. 5(a) the displacement under feedforward, (b) its spectrogram with the profile.
+
+    Parameters
+    ----------
+    extra : dict
+        The feedforward's arrays (:func:`~.experiments.feedforward`).
+    out : pathlib.Path
+        Folder of the figures.
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    (pathlib.Path, pathlib.Path)
+        Figs. 5(a) and 5(b).
+
+    Raises
+    ------
+    OutputError
+        A figure exists and ``force`` is false, or it cannot be written.
+    """
     from tendonvib.analysis.plots import spectrogram_plot, time_traces
 
     run = extra["run"]
@@ -190,7 +340,27 @@ def fig5(extra: dict, out: Path, force: bool = False) -> tuple[Path, Path]:
 
 
 def mass_plot(em: dict, out: Path, force: bool = False) -> Path:
-    """The encoder-mass sweep: resonance, damping and bandwidth against mass."""
+    """The encoder-mass sweep: resonance, damping and bandwidth against mass.
+
+    Parameters
+    ----------
+    em : dict
+        The sweep's data (:func:`~.experiments.encoder_mass`).
+    out : pathlib.Path
+        Folder of the figures.
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+        The figure.
+
+    Raises
+    ------
+    OutputError
+        A figure exists and ``force`` is false, or it cannot be written.
+    """
     from tendonvib.analysis.plots import new_figure, save_figure
 
     fig, axes = new_figure(3, 6.0)
@@ -212,7 +382,27 @@ def mass_plot(em: dict, out: Path, force: bool = False) -> Path:
 
 
 def small_plot(sd: dict, out: Path, force: bool = False) -> Path:
-    """Small displacements: the errors against ADC bits and accelerometer noise."""
+    """Small displacements: the errors against ADC bits and accelerometer noise.
+
+    Parameters
+    ----------
+    sd : dict
+        The study's data (:func:`~.experiments.small_displacement`).
+    out : pathlib.Path
+        Folder of the figures.
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+        The figure.
+
+    Raises
+    ------
+    OutputError
+        A figure exists and ``force`` is false, or it cannot be written.
+    """
     from tendonvib.analysis.plots import new_figure, save_figure
 
     fig, axes = new_figure(2, 5.0, sharex=False)

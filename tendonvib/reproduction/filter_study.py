@@ -17,11 +17,30 @@ ADC scaled.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from tendonvib.reproduction import paper
 from tendonvib.reproduction.rig_signals import RigPaths, daq_settings, drive, record
 from tendonvib.signals.integration import integrate_acceleration
+
+__all__ = [
+    "FILTERS",
+    "BAND_HZ",
+    "BELOW_HZ",
+    "DRIFT_HZ",
+    "WHAT_IF",
+    "WHAT_IF_QUICK",
+    "label",
+    "duration",
+    "signals",
+    "sine_ratio",
+    "low_content_rms",
+    "metrics",
+    "study_rig",
+    "what_if",
+]
 
 #: The filters: the paper's (section II-D) and n = 3 at 1 Hz, (order, cut-off Hz).
 FILTERS = (*paper.FILTER_CHOICES, (3, 1.0))
@@ -39,26 +58,65 @@ WHAT_IF_QUICK = (("no DC offset", 0.0, 1.0),)
 
 
 def label(order: int, fc_hz: float) -> str:
-    """A filter's key: ``n2_1Hz``, ``n1_0p25Hz`` (no dot: a key of a JSON path)."""
+    """A filter's key: ``n2_1Hz``, ``n1_0p25Hz`` (no dot: a key of a JSON path).
+
+    Parameters
+    ----------
+    order : int
+        The Butterworth high-pass's order.
+    fc_hz : float
+        Its cut-off, Hz.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> label(2, 1.0), label(1, 0.25)
+    ('n2_1Hz', 'n1_0p25Hz')
+    """
     return f"n{order}_{fc_hz:g}Hz".replace(".", "p")
 
 
 def duration(quick: bool) -> float:
-    """Each record's length, s: Table I's 30-s sweep (10 s with ``quick``)."""
+    """Each record's length: Table I's 30-s sweep (10 s with ``quick``).
+
+    Parameters
+    ----------
+    quick : bool
+        The quick reproduction's shorter records.
+
+    Returns
+    -------
+    float
+        Duration, s.
+    """
     return 10.0 if quick else paper.TABLE1_SWEEP["duration_s"]
 
 
 def signals(quick: bool) -> list[dict]:
     """The test signals: the 1-50 Hz sweep (the ready system's drive) and the sines, each a
     command of the sweep's amplitude (V) held by the DAC: ``name``, ``f_hz`` (None: the sweep),
-    the cone's ``x`` (m) and the held command ``u`` (V)."""
+    the cone's ``x`` (m) and the held command ``u`` (V).
+
+    Parameters
+    ----------
+    quick : bool
+        Records of :func:`duration`.
+
+    Returns
+    -------
+    list of dict
+        The sweep first, then the sines of :data:`BELOW_HZ` and :data:`BAND_HZ`.
+    """
     from tendonvib.signals.sources import SweptSine
 
     d = daq_settings()
     fs, T = d["fs_hz"], duration(quick)
     t = np.arange(int(round(T * fs))) / fs
     sweep = SweptSine(**(d["drive"] | {"duration_s": T}))
-    out = [{"name": "sweep", "f_hz": None, "command": sweep(t)}]
+    out: list[dict[str, Any]] = [{"name": "sweep", "f_hz": None, "command": sweep(t)}]
     out += [{"name": f"{f:g} Hz", "f_hz": f, "command": sweep.amplitude * np.sin(2 * np.pi * f * t)}
             for f in (*BELOW_HZ, *BAND_HZ)]  # fmt: skip
     for s in out:
@@ -88,12 +146,49 @@ class _Window:
 
 
 def sine_ratio(x: np.ndarray, reference: np.ndarray, f_hz: float, fs_hz: float) -> complex:
-    """The complex ratio of the least-squares sines (with a constant) at ``f_hz`` in ``x`` and ``reference``."""
+    """The complex ratio of the least-squares sines (with a constant) at ``f_hz`` in ``x`` and ``reference``.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        The estimate after the paper's first 3 s (``reference``'s samples from 3 s on).
+    reference : numpy.ndarray
+        The reference from t = 0 (its first 3 s are dropped).
+    f_hz : float
+        The sine's frequency, Hz.
+    fs_hz : float
+        Sampling rate, Hz.
+
+    Returns
+    -------
+    complex
+        The estimate's sine over the reference's.
+    """
     return _Window(reference, f_hz, fs_hz).ratio(x)[0]
 
 
 def low_content_rms(x: np.ndarray, fs_hz: float, below_hz: float = DRIFT_HZ) -> float:
-    """RMS of the content of ``x`` below ``below_hz`` (its DC included): its FFT bins there, unit of ``x``."""
+    """RMS of the content of ``x`` below ``below_hz`` (its DC included): its FFT bins there.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        The signal, any unit.
+    fs_hz : float
+        Sampling rate, Hz.
+    below_hz : float
+        Upper bound of the content, Hz.
+
+    Returns
+    -------
+    float
+        RMS, the unit of ``x``.
+
+    Examples
+    --------
+    >>> low_content_rms(np.full(1000, 2.0), 1000.0)
+    2.0
+    """
     spectrum = np.fft.rfft(x)
     f = np.fft.rfftfreq(len(x), 1.0 / fs_hz)
     low = np.where(f < below_hz, spectrum, 0.0)
@@ -103,7 +198,21 @@ def low_content_rms(x: np.ndarray, fs_hz: float, below_hz: float = DRIFT_HZ) -> 
 
 
 def metrics(estimate: np.ndarray, w: _Window) -> dict:
-    """One filter on one signal (see the module's docstring); ``estimate`` in m, from t = 0."""
+    """One filter on one signal (see the module's docstring).
+
+    Parameters
+    ----------
+    estimate : numpy.ndarray
+        The integrated displacement, m, from t = 0.
+    w : _Window
+        The signal's reference after the paper's first 3 s.
+
+    Returns
+    -------
+    dict
+        ``eq1_pct`` (%), for a sine ``amplitude_error_pct`` (%) and ``phase_error_deg`` (degrees),
+        ``drift_um`` (um) and ``drift_pct`` (% of the reference's RMS).
+    """
     e = estimate[w.k :]
     d = e - w.r
     # Eq. (1), as signals.metrics.percent_error, with the reference's norm once per signal and no
@@ -130,8 +239,25 @@ def _summary(rows: dict, band: list[str]) -> dict:
 
 
 def study_rig(paths: RigPaths, sigs: list[dict], added: dict, filters=FILTERS) -> dict:
-    """Every filter on every signal of one rig: ``filters`` (label -> order, fc, each signal's
-    metrics and the summary) and ``best``."""
+    """Every filter on every signal of one rig.
+
+    Parameters
+    ----------
+    paths : RigPaths
+        The rig (:class:`~.rig_signals.RigPaths`).
+    sigs : list of dict
+        The signals (:func:`signals`); each gets its ``window``, made once for every rig.
+    added : dict
+        The voltages the rig adds at the ADC's channels, V (:meth:`~.rig_signals.RigPaths.added`).
+    filters : sequence of (int, float)
+        (order, cut-off in Hz) of each filter.
+
+    Returns
+    -------
+    dict
+        ``filters`` (label -> ``order``, ``fc_hz``, each signal's :func:`metrics` and the
+        summary: ``score_pct`` and the largest errors) and ``best`` (the label of the lowest score).
+    """
     fs = paths.fs_hz
     recorded = [record(paths, s["u"], added)["accel_mps2"] for s in sigs]
     windows = [s.get("window") or _Window(s["x"], s["f_hz"], fs) for s in sigs]
@@ -150,7 +276,25 @@ def study_rig(paths: RigPaths, sigs: list[dict], added: dict, filters=FILTERS) -
 def what_if(paths: RigPaths, sigs: list[dict], added: dict, rows=WHAT_IF) -> dict:
     """The drawn rig's study with what it adds at the ADC's acceleration channel changed: for each
     row (its name, the DC offset's scale, the rest's scale), the DC offset (the median of what the
-    rig adds, V) and the rest (drift, 1/f and white noise) scaled; each row's best filter and scores."""
+    rig adds, V) and the rest (drift, 1/f and white noise) scaled; each row's best filter and scores.
+
+    Parameters
+    ----------
+    paths : RigPaths
+        The drawn rig.
+    sigs : list of dict
+        The signals (:func:`signals`).
+    added : dict
+        The voltages the rig adds at the ADC's channels, V.
+    rows : sequence of (str, float, float)
+        (name, scale of the DC offset, scale of the rest), as :data:`WHAT_IF`.
+
+    Returns
+    -------
+    dict
+        ``offset_V`` (the DC offset, V) and ``rows`` (per row: its scales, ``offset_V``, ``best``
+        and ``scores_pct``).
+    """
     dc = float(np.median(added["accel"]))
     out = []
     for name, dc_scale, rest_scale in rows:

@@ -18,12 +18,15 @@ Two ways to identify Eq. (3) from a run, each written once:
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 
 from tendonvib.reproduction import paper
 from tendonvib.reproduction.experiments import rate_of, run, system_config
 from tendonvib.signals.second_order import SecondOrder
+
+__all__ = ["FIT_BANDS", "table2", "detached", "ratios"]
 
 ATTACHED, DETACHED = "multisine-encoder", "multisine-detached"
 INTEGRATED = {"analog": "analog_mm", "digital": "digital_mm"}
@@ -48,7 +51,24 @@ def _row(fit) -> dict:
 
 def paper_method(run_, channel: str) -> tuple:
     """The paper's procedure on ``channel`` (see the module's docstring): (its H1 estimate,
-    {fit band name: (fit, row)}) for each of :data:`FIT_BANDS`."""
+    {fit band name: (fit, row)}) for each of :data:`FIT_BANDS`.
+
+    Parameters
+    ----------
+    run_ : Channels
+        A run (:func:`~.experiments.run`), with its ``command_V`` (V).
+    channel : str
+        The output channel, e.g. ``"encoder_mm"`` (mm).
+
+    Returns
+    -------
+    frf : FRF
+        The H1 estimate (section II-E's Hann window of 2**15 samples, 75 % overlap), mm/V.
+    fits : dict
+        Fit band name -> (the :class:`~tendonvib.analysis.fit.FitResult`, its row: ``K_mm_per_V``
+        (mm/V), ``zeta``, ``wn_rad_s`` (rad/s), ``fn_hz`` and ``peak_hz`` (Hz), ``stderr``,
+        ``residual``, ``problems``).
+    """
     from tendonvib.analysis.fit import fit_second_order
     from tendonvib.analysis.frf import h1
 
@@ -61,7 +81,30 @@ def paper_method(run_, channel: str) -> tuple:
 
 
 def pipeline(run_, channel: str, chain: str = "none"):
-    """(identification, row) of tendonvib's pipeline on ``channel``, through ``chain``."""
+    """(identification, row) of tendonvib's pipeline on ``channel``, through ``chain``.
+
+    Parameters
+    ----------
+    run_ : Channels
+        A run (:func:`~.experiments.run`), with its ``command_V`` (V).
+    channel : str
+        The output channel, e.g. ``"analog_mm"`` (mm).
+    chain : str
+        ``"none"``, ``"analog"`` or ``"digital"``: the integrator chain divided out
+        (:func:`tendonvib.analysis.identify.identify`'s ``chain``).
+
+    Returns
+    -------
+    result : Identification
+        The pipeline's identification.
+    row : dict
+        Its row, as :func:`paper_method`'s, with ``chain``.
+
+    Raises
+    ------
+    IdentificationError
+        The data cannot support Eq. (3), or the fit is not credible.
+    """
     from tendonvib.analysis.identify import identify
 
     result = identify(run_, "command_V", channel, chain=chain)
@@ -70,7 +113,18 @@ def pipeline(run_, channel: str, chain: str = "none"):
 
 def compensated_frf(result):
     """The pipeline's FRF estimate with its chain's analytic response divided out: the plant as
-    the integrated channel sees it."""
+    the integrated channel sees it.
+
+    Parameters
+    ----------
+    result : Identification
+        :func:`pipeline`'s identification through an integrator chain.
+
+    Returns
+    -------
+    FRF
+        The estimate over the chain's response (NaN at 0 Hz, where the chain is 0), mm/V.
+    """
     f = result.frf.f_hz
     H = np.full(f.shape, np.nan, dtype=complex)
     H[f > 0] = result.frf.H[f > 0] / result.fit.chain.response(f[f > 0])  # the chain is 0 at DC
@@ -78,7 +132,8 @@ def compensated_frf(result):
 
 
 def _paper_rows(run_, channels: dict[str, str]) -> tuple[dict, dict]:
-    rows, arrays = {band: {} for band in FIT_BANDS}, {"frfs": {}, "fits": {band: {} for band in FIT_BANDS}}
+    rows: dict[str, dict] = {band: {} for band in FIT_BANDS}
+    arrays: dict[str, dict[str, Any]] = {"frfs": {}, "fits": {band: {} for band in FIT_BANDS}}
     for name, channel in channels.items():
         arrays["frfs"][name], fits = paper_method(run_, channel)
         for band, (fit, row) in fits.items():
@@ -88,7 +143,32 @@ def _paper_rows(run_, channels: dict[str, str]) -> tuple[dict, dict]:
 
 
 def ratios(rows: dict) -> dict:
-    """Integrated over encoder, per fit band and parameter, beside the paper's."""
+    """Integrated over encoder, per fit band and parameter, beside the paper's.
+
+    Parameters
+    ----------
+    rows : dict
+        Fit band name -> row name (``encoder``, ``analog``, ``digital``) -> ``K_mm_per_V``
+        (mm/V), ``zeta`` and ``wn_rad_s`` (rad/s): the paper-method rows of :func:`table2`.
+
+    Returns
+    -------
+    dict
+        Fit band name, and ``paper`` (Table II's own rows), -> ``analog`` and ``digital`` ->
+        parameter -> the row's value over the encoder's (dimensionless).
+
+    Examples
+    --------
+    >>> from tendonvib.reproduction.identification import ratios
+    >>> row = lambda K, zeta, wn: {"K_mm_per_V": K, "zeta": zeta, "wn_rad_s": wn}
+    >>> rows = {"1-100 Hz": {"encoder": row(-0.68, 0.25, 80.0), "analog": row(-0.34, 0.25, 88.0),
+    ...                      "digital": row(-0.68, 0.2, 80.0)}}
+    >>> out = ratios(rows)
+    >>> out["1-100 Hz"]["analog"]
+    {'K_mm_per_V': 0.5, 'zeta': 1.0, 'wn_rad_s': 1.1}
+    >>> {k: round(v, 3) for k, v in out["paper"]["analog"].items()}
+    {'K_mm_per_V': 0.857, 'zeta': 0.915, 'wn_rad_s': 1.08}
+    """
 
     def ratio(a, b):
         return {k: a[k] / b[k] for k in PARAMS}
@@ -99,7 +179,8 @@ def ratios(rows: dict) -> dict:
 
 
 def _pipeline_rows(run_, channels: dict[str, tuple[str, str]]) -> tuple[dict, dict]:
-    rows, arrays = {}, {"frfs": {}, "fits": {}}
+    rows: dict[str, dict] = {}
+    arrays: dict[str, dict[str, Any]] = {"frfs": {}, "fits": {}}
     for name, (channel, chain) in channels.items():
         result, rows[name] = pipeline(run_, channel, chain)
         arrays["frfs"][name] = compensated_frf(result) if chain != "none" else result.frf
@@ -109,7 +190,31 @@ def _pipeline_rows(run_, channels: dict[str, tuple[str, str]]) -> tuple[dict, di
 
 def table2(quick: bool = False) -> tuple[dict, dict]:
     """Table II (encoder attached): the paper-method rows in both fit bands, their ratios to the
-    encoder's, and the pipeline's rows (the encoder's; the accelerometers' through their chains)."""
+    encoder's, and the pipeline's rows (the encoder's; the accelerometers' through their chains).
+
+    Parameters
+    ----------
+    quick : bool
+        A 12-s run of the ready system (``multisine-encoder``) instead of its own duration.
+
+    Returns
+    -------
+    data : dict
+        table2.json's content: ``paper_method`` (fit band of :data:`FIT_BANDS` -> ``encoder``,
+        ``analog``, ``digital`` rows: ``K_mm_per_V`` (mm/V), ``zeta``, ``wn_rad_s`` (rad/s),
+        ``fn_hz`` and ``peak_hz`` (Hz), ``stderr``, ``residual``, ``problems``), ``ratios``
+        (:func:`ratios`), ``pipeline`` (the same rows and their ``chain``), ``paper``
+        (:data:`.paper.TABLE2`), ``multisine_s`` (the record's length, s) and ``fit_bands_hz``
+        (Hz).
+    arrays : dict
+        ``paper_method`` and ``pipeline``: the ``frfs`` (the pipeline's through a chain with it
+        divided out) and the ``fits`` of Fig. 3.
+
+    Raises
+    ------
+    IdentificationError
+        The pipeline finds a fit not credible.
+    """
     att = run(system_config(ATTACHED, 12.0 if quick else None))
     literal, literal_arrays = _paper_rows(att, {"encoder": "encoder_mm", **INTEGRATED})
     exact, exact_arrays = _pipeline_rows(
@@ -130,7 +235,32 @@ def table2(quick: bool = False) -> tuple[dict, dict]:
 def detached(table2_data: dict, quick: bool = False) -> tuple[dict, dict]:
     """Fig. 4 and Eq. (4) (encoder detached): the paper-method rows of the integrated channels,
     the pipeline's rows (the true cone displacement; the accelerometers through their chains),
-    Eq. (4) fitted as the paper wrote it, and the natural frequencies with and without the encoder."""
+    Eq. (4) fitted as the paper wrote it, and the natural frequencies with and without the encoder.
+
+    Parameters
+    ----------
+    table2_data : dict
+        :func:`table2`'s data (its pipeline's encoder row gives the attached natural frequency).
+    quick : bool
+        A 12-s run of the ready system (``multisine-detached``) instead of its own duration.
+
+    Returns
+    -------
+    data : dict
+        detached.json's content: ``paper_method`` (fit band -> ``analog``, ``digital`` rows, as
+        :func:`table2`'s), ``pipeline`` (``cone``, ``analog``, ``digital`` rows), ``fitted_G``
+        (the 1-100 Hz digital row as Eq. (4)'s ``num / (s^2 + a1 s + a0)``: ``num`` in
+        mm/V/s^2, ``a1`` in 1/s, ``a0`` in 1/s^2), ``paper_eq4`` (:data:`.paper.EQ4` with its
+        model's ``K_mm_per_V``, ``zeta``, ``wn_rad_s``, ``fn_hz``), ``natural_frequency_hz``
+        (``attached``, ``detached``, ``paper``; Hz) and ``multisine_s`` (the record's length, s).
+    arrays : dict
+        ``paper_method`` and ``pipeline``: the ``frfs`` and the ``fits`` of Fig. 4.
+
+    Raises
+    ------
+    IdentificationError
+        The pipeline finds a fit not credible.
+    """
     det = run(system_config(DETACHED, 12.0 if quick else None))
     literal, literal_arrays = _paper_rows(det, INTEGRATED)
     exact, exact_arrays = _pipeline_rows(

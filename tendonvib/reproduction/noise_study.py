@@ -20,6 +20,8 @@ the record), and on a 40-Hz sine of 3 um to 0.3 mm (the 10-V DAC's limit there).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy import signal
 
@@ -30,6 +32,20 @@ from tendonvib.reproduction.filter_study import _Window
 from tendonvib.reproduction.rig_signals import SYSTEM, RigPaths, daq_settings, drive, plant_gain, record
 from tendonvib.signals.integration import double_integrator_sos, integrate_acceleration
 from tendonvib.signals.metrics import percent_error
+
+__all__ = [
+    "DRIVE_HZ",
+    "AMPLITUDES_MM",
+    "WINDOW",
+    "NPERSEG",
+    "BANDS_HZ",
+    "PATHS",
+    "estimates",
+    "floor",
+    "predicted",
+    "noise_study",
+    "small_study",
+]
 
 #: The drive of the driven noise floor and of the small-displacement sines, Hz (Fig. 2 near 24 s: 40 Hz).
 DRIVE_HZ = 40.0
@@ -44,8 +60,23 @@ PATHS = ("analog", "digital")
 
 
 def estimates(paths: RigPaths, u: np.ndarray, added: dict) -> dict[str, np.ndarray]:
-    """Both paths' displacement (m) for a held command ``u`` (V): the analog integrator's output,
-    the digital cascade (n = 2, 1 Hz)."""
+    """Both paths' displacement for a held command: the analog integrator's output, the digital
+    cascade (n = 2, 1 Hz).
+
+    Parameters
+    ----------
+    paths : RigPaths
+        The rig (:class:`~.rig_signals.RigPaths`).
+    u : numpy.ndarray
+        The command as the DAC holds it, V (:func:`~.rig_signals.drive`).
+    added : dict
+        The voltages the rig adds at the ADC's channels, V.
+
+    Returns
+    -------
+    dict of numpy.ndarray
+        ``analog`` and ``digital``, m.
+    """
     rec = record(paths, u, added)
     return {"analog": rec["analog_m"], "digital": integrate_acceleration(rec["accel_mps2"], paths.fs_hz)}
 
@@ -56,7 +87,27 @@ def _band_rms(f: np.ndarray, psd: np.ndarray, lo: float, hi: float | None) -> fl
 
 
 def floor(paths: RigPaths, x: np.ndarray, u: np.ndarray, added: dict, f_drive: float | None) -> dict:
-    """Each path's displacement-noise PSD (m^2/Hz) and its RMS in :data:`BANDS_HZ` (um)."""
+    """Each path's displacement-noise PSD and its RMS in :data:`BANDS_HZ` (see the module).
+
+    Parameters
+    ----------
+    paths : RigPaths
+        The rig.
+    x : numpy.ndarray
+        The true displacement, m.
+    u : numpy.ndarray
+        The held command, V.
+    added : dict
+        The voltages the rig adds at the ADC's channels, V.
+    f_drive : float or None
+        The drive's frequency, Hz, whose least-squares sine is removed from the error (None: at rest).
+
+    Returns
+    -------
+    dict
+        Per path: ``f_hz`` (Hz), ``psd_m2_per_hz`` (m^2/Hz) and the RMS of each band of
+        :data:`BANDS_HZ` (um).
+    """
     fs, out = paths.fs_hz, {}
     w = _Window(x, f_drive, fs)
     for name, est in estimates(paths, u, added).items():
@@ -70,7 +121,21 @@ def floor(paths: RigPaths, x: np.ndarray, u: np.ndarray, added: dict, f_drive: f
 
 
 def predicted(paths: RigPaths, f_hz: np.ndarray) -> dict[str, np.ndarray]:
-    """The closed-form displacement-noise PSD of each path on a drawn rig at rest, m^2/Hz (see the module)."""
+    """The closed-form displacement-noise PSD of each path on a drawn rig at rest (see the module).
+
+    Parameters
+    ----------
+    paths : RigPaths
+        A drawn rig (its ``seed`` not None).
+    f_hz : numpy.ndarray
+        Frequencies, Hz (above 0).
+
+    Returns
+    -------
+    dict of numpy.ndarray
+        ``analog`` and ``digital``, m^2/Hz.
+    """
+    assert paths.seed is not None  # a drawn rig
     fs, s = paths.fs_hz, daq_settings()["adc"]
     q = (2 * float(s["range_V"]) / 2 ** int(s["bits"])) ** 2 / 12 / (fs / 2)
     rig = Rig.drawn(paths.seed, SYSTEM, fs)
@@ -82,7 +147,23 @@ def predicted(paths: RigPaths, f_hz: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def noise_study(paths: RigPaths, n: int, added: dict) -> dict:
-    """At rest and driven at :data:`DRIVE_HZ` (the sweep's 1-V amplitude): each path's floor."""
+    """At rest and driven at :data:`DRIVE_HZ` (the sweep's 1-V amplitude): each path's floor.
+
+    Parameters
+    ----------
+    paths : RigPaths
+        The rig.
+    n : int
+        Samples of each record.
+    added : dict
+        The voltages the rig adds at the ADC's channels over ``n`` samples, V.
+
+    Returns
+    -------
+    dict
+        ``rest`` and ``driven`` (:func:`floor`; ``driven`` with ``amplitude_mm``, mm) and, on a
+        drawn rig, ``predicted`` (:func:`predicted` with the band RMS, um).
+    """
     fs = paths.fs_hz
     t = np.arange(n) / fs
     amplitude = float(daq_settings()["drive"]["amplitude"])
@@ -99,15 +180,33 @@ def noise_study(paths: RigPaths, n: int, added: dict) -> dict:
 
 
 def small_study(paths: RigPaths, sweep: dict, n: int, added: dict) -> dict:
-    """Eq. (1) of each path in Fig. 2's window of the sweep, and on the 40-Hz sines of :data:`AMPLITUDES_MM`."""
+    """Eq. (1) of each path in Fig. 2's window of the sweep, and on the 40-Hz sines of :data:`AMPLITUDES_MM`.
+
+    Parameters
+    ----------
+    paths : RigPaths
+        The rig.
+    sweep : dict
+        The sweep signal (:func:`~.filter_study.signals`' first): ``x`` (m) and ``u`` (V).
+    n : int
+        Samples of each record.
+    added : dict
+        The voltages the rig adds at the ADC's channels over ``n`` samples, V.
+
+    Returns
+    -------
+    dict
+        ``window_s`` (s), ``window`` (each path's Eq. (1), % and the window's ``rms_mm``, mm) and
+        ``sines`` (``f_hz``, ``amplitude_mm`` and each path's Eq. (1), %).
+    """
     fs = paths.fs_hz
     t = np.arange(n) / fs
     lo, hi = (int(round(f * n)) for f in WINDOW)
     est = estimates(paths, sweep["u"], added)
     window = {p: percent_error(est[p][lo:hi], sweep["x"][lo:hi]) for p in PATHS}
-    out = {"window_s": [lo / fs, hi / fs], "window": window}
+    out: dict[str, Any] = {"window_s": [lo / fs, hi / fs], "window": window}
     out["window"]["rms_mm"] = 1e3 * float(np.sqrt(np.mean(sweep["x"][lo:hi] ** 2)))
-    rows = {p: [] for p in PATHS}
+    rows: dict[str, list] = {p: [] for p in PATHS}
     k = int(round(paper.TABLE1_SWEEP["discard_s"] * fs))
     for amplitude in AMPLITUDES_MM:
         x, u = drive(amplitude * 1e-3 / plant_gain(DRIVE_HZ) * np.sin(2 * np.pi * DRIVE_HZ * t), fs)

@@ -5,8 +5,37 @@ parameters, amplifier settings, every value the paper does not give) live in the
 sources and the ready systems' TOML files, never here; :mod:`.register` lists them.
 """
 
+from typing import Any
+
 from tendonvib.analysis import settings as _settings
 from tendonvib.signals.second_order import SecondOrder
+
+__all__ = [
+    "MAX_LOOP_RATE_HZ",
+    "SPEAKER",
+    "ENCODER_RESOLUTION_M",
+    "ACCELEROMETER_MV_PER_G",
+    "ACCELEROMETER_FULL_SCALE_G",
+    "CONDITIONING_HIGH_PASS_HZ",
+    "ANALOG_CORNERS_HZ",
+    "ANTI_ALIAS",
+    "GAIN_STAGE",
+    "TABLE1_SWEEP",
+    "TABLE1",
+    "FIG2_INSET_S",
+    "SMALL_DISPLACEMENT_T_S",
+    "MULTISINE",
+    "H1",
+    "FIT",
+    "TABLE2",
+    "EQ4",
+    "EQ4_MODEL",
+    "RESONANCE_HZ",
+    "FILTER_CHOICES",
+    "PAPER_FILTER",
+    "FEEDFORWARD",
+    "STATEMENTS",
+]
 
 #: Section II-A: the loop rates the host-target configuration ran, up to this (Hz).
 MAX_LOOP_RATE_HZ = 20000.0
@@ -70,7 +99,7 @@ FILTER_CHOICES = ((1, 0.25), (1, 0.5), (2, 0.25), (2, 0.5), (2, 1.0), (2, 1.5))
 PAPER_FILTER = (2, 1.0)
 
 #: Section III-B-3, Fig. 5: feedforward, a sustained +-1 mm over a 20 -> 100 Hz profile.
-FEEDFORWARD = {"amplitude_mm": 1.0, "freqs_hz": (20.0, 100.0)}
+FEEDFORWARD: dict[str, Any] = {"amplitude_mm": 1.0, "freqs_hz": (20.0, 100.0)}
 
 
 def _statements() -> dict[str, str]:

@@ -11,6 +11,7 @@ shares one draw of its noise (run seed 0).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -19,6 +20,21 @@ from tendonvib.reproduction import filter_study as fst
 from tendonvib.reproduction import noise_study as nst
 from tendonvib.reproduction import paper
 from tendonvib.reproduction.rig_signals import RigPaths
+
+__all__ = [
+    "SEED",
+    "NOISE_TOL",
+    "PREDICTED_TOL",
+    "DRIFT_TOL",
+    "PHASE_TOL_DEG",
+    "FIGURES",
+    "RIGS",
+    "study",
+    "comparisons",
+    "explain",
+    "section",
+    "figures",
+]
 
 #: The drawn rig's seed.
 SEED = 1
@@ -54,9 +70,31 @@ def _noise_json(floors: dict, pred: dict | None) -> dict:
 
 def study(quick: bool = False) -> tuple[dict, dict]:
     """The three studies on the ideal rig and on :data:`SEED`'s: realism.json's content and the
-    arrays of the figures."""
+    arrays of the figures.
+
+    Parameters
+    ----------
+    quick : bool
+        The quick reproduction's shorter records (:func:`.filter_study.duration`) and its one-row
+        what-if (:data:`.filter_study.WHAT_IF_QUICK`).
+
+    Returns
+    -------
+    data : dict
+        realism.json's content: ``seed``, ``duration_s`` and ``discard_s`` (s), ``paper_filter``,
+        ``filters`` (per rig of :data:`RIGS`, :func:`.filter_study.study_rig`; ``what_if`` and
+        ``best``), ``noise`` (per rig and path, the RMS in each band of
+        :data:`.noise_study.BANDS_HZ` at rest and driven, um, and on the drawn rig the closed
+        form's at rest; ``driven_amplitude_mm``, mm; the drawn rig's paths also at the top;
+        ``drive_hz`` and ``bands_hz``, Hz), ``small`` (per rig,
+        :func:`.noise_study.small_study`), ``offset_at_adc_V`` (V) and
+        ``declared_sensitivity_V_per_mps2`` (V/(m/s^2)) of the drawn rig.
+    arrays : dict
+        Per rig, :func:`.noise_study.noise_study`'s floors (the PSDs of :func:`figures`).
+    """
     sigs = fst.signals(quick)
     n = len(sigs[0]["x"])
+    out: dict[str, Any]
     out = {"seed": SEED, "duration_s": fst.duration(quick), "discard_s": paper.TABLE1_SWEEP["discard_s"],
            "paper_filter": PICK, "filters": {}, "noise": {}, "small": {}}  # fmt: skip
     arrays = {}
@@ -161,7 +199,15 @@ def _small_claims(L: cmp.Ledger) -> None:
 
 def comparisons(results: dict, found: dict) -> None:
     """Add the studies' claims and causes to ``found`` (:func:`~.comparisons.all_comparisons`'),
-    in place; the tested noise claims replace the untested one."""
+    in place; the tested noise claims replace the untested one (nothing without ``realism``).
+
+    Parameters
+    ----------
+    results : dict
+        Result name -> the data of its JSON file (``realism``: :func:`study`'s).
+    found : dict
+        The computed comparisons; its ``claims`` and ``causes`` (by id) get the studies'.
+    """
     if "realism" not in results:
         return
     L = cmp.Ledger(results)
@@ -182,7 +228,26 @@ def _words():
 
 
 def explain(rep, r: dict, c: dict, group: str) -> str | None:
-    """The studies' explanation of a gap of the paper's statement ``group`` (None: they have none)."""
+    """The studies' explanation of a gap of the paper's statement ``group`` (None: they have none).
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``realism``.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`, with :func:`comparisons`'
+        claims and causes).
+    group : str
+        The claim group of :mod:`.comparisons` with the gap (``filters...`` and ``noise...`` have
+        an explanation).
+
+    Returns
+    -------
+    str or None
+        The explanation in words, with the runs that show it.
+    """
     s = _words()
     causes = c["causes"]
     if group.startswith("filters") and "realism.filters.drift" in causes:
@@ -237,7 +302,18 @@ def _filters_table(rep, fl: dict) -> None:
 
 
 def filters_section(rep, r: dict, c: dict) -> None:
-    """Section II-D's filters on the ideal and the drawn rig, why the best wins, and the offset what-if."""
+    """Section II-D's filters on the ideal and the drawn rig, why the best wins, and the offset what-if.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``realism``.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`, with :func:`comparisons`'
+        claims and causes).
+    """
     s, re_ = _words(), r["realism"]
     fl, claims = re_["filters"], c["claims"]
     rep.h2(f"Filter study on a drawn rig (section II-D, rig seed {re_['seed']})")
@@ -297,7 +373,18 @@ def _noise_table(rep, nz: dict) -> None:
 
 
 def noise_section(rep, r: dict, c: dict) -> None:
-    """Analog against digital displacement noise, at rest and driven, on both rigs."""
+    """Analog against digital displacement noise, at rest and driven, on both rigs (section III-A).
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``realism``.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`, with :func:`comparisons`'
+        claims and causes).
+    """
     s, re_ = _words(), r["realism"]
     nz, claims = re_["noise"], c["claims"]
     rep.h2("Analog against digital noise (section III-A)")
@@ -327,7 +414,18 @@ def noise_section(rep, r: dict, c: dict) -> None:
 
 
 def small_section(rep, r: dict, c: dict) -> None:
-    """Small displacements on both rigs: Fig. 2's window and 40-Hz sines of falling amplitude."""
+    """Small displacements on both rigs: Fig. 2's window and 40-Hz sines of falling amplitude.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``realism``.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`, with :func:`comparisons`'
+        claims).
+    """
     s, re_ = _words(), r["realism"]
     sm, claims = re_["small"], c["claims"]
     rep.h2("Small displacements on a drawn rig (Fig. 2 near t = 24 s)")
@@ -355,7 +453,18 @@ def small_section(rep, r: dict, c: dict) -> None:
 
 
 def section(rep, r: dict, c: dict) -> None:
-    """The three studies' sections."""
+    """The three studies' sections: filters, noise, small displacements.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``realism``.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`, with :func:`comparisons`'
+        claims and causes).
+    """
     filters_section(rep, r, c)
     noise_section(rep, r, c)
     small_section(rep, r, c)
@@ -365,7 +474,29 @@ def section(rep, r: dict, c: dict) -> None:
 
 
 def figures(re_: dict, arrays: dict, out: Path, force: bool = False) -> list[Path]:
-    """The three figures of :data:`FIGURES` into ``out``."""
+    """The three figures of :data:`FIGURES` into ``out``.
+
+    Parameters
+    ----------
+    re_ : dict
+        realism.json's content (:func:`study`'s data).
+    arrays : dict
+        :func:`study`'s arrays (each rig's noise PSDs).
+    out : Path
+        Folder of the figures.
+    force : bool
+        Replace existing files.
+
+    Returns
+    -------
+    list of Path
+        The figures: filters, noise, small displacements.
+
+    Raises
+    ------
+    OutputError
+        A figure exists and ``force`` is false, or it cannot be written.
+    """
     from tendonvib.analysis.plots import new_figure, save_figure
     from tendonvib.reproduction.figures import _close
 
@@ -391,8 +522,7 @@ def figures(re_: dict, arrays: dict, out: Path, force: bool = False) -> list[Pat
 
 
 def _noise_figure(arrays: dict, out: Path, force: bool) -> Path:
-    from tendonvib.analysis.plots import new_figure, save_figure
-    from tendonvib.reproduction.figures import _close
+    from tendonvib.analysis.plots import new_figure
 
     fig, ax = new_figure(1, 4.0)
     a = arrays["realistic"]
@@ -406,19 +536,13 @@ def _noise_figure(arrays: dict, out: Path, force: bool) -> Path:
         ax.loglog(f[shown], np.sqrt(pr[shown]), "--", color="k" if p == "analog" else "0.5", lw=0.8,
                   label=f"{p}, closed form")  # fmt: skip
     ax.set_ylim(1e-14, None)  # the trapezoids' zero at fs/2 takes the digital path to nothing there
-    ax.set_xlabel("frequency (Hz)")
-    ax.set_ylabel("displacement noise (m/sqrt(Hz))")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    ax.set_title("Displacement noise, analog and digital paths (drawn rig)")
-    path = save_figure(fig, out / FIGURES["realism_noise"], force=force)
-    _close(fig)
-    return path
+    labels = ("frequency (Hz)", "displacement noise (m/sqrt(Hz))", "Displacement noise, analog and digital paths "
+              "(drawn rig)")  # fmt: skip
+    return _finish(fig, ax, labels, out / FIGURES["realism_noise"], force)
 
 
 def _small_figure(re_: dict, out: Path, force: bool) -> Path:
-    from tendonvib.analysis.plots import new_figure, save_figure
-    from tendonvib.reproduction.figures import _close
+    from tendonvib.analysis.plots import new_figure
 
     fig, ax = new_figure(1, 3.6)
     for rig, ls in (("ideal", ":"), ("realistic", "-")):
@@ -426,11 +550,21 @@ def _small_figure(re_: dict, out: Path, force: bool) -> Path:
         a = np.array(sines["amplitude_mm"]) * 1e3
         for p, marker in zip(nst.PATHS, ("o", "s"), strict=True):
             ax.loglog(a, sines[f"{p}_pct"], ls + marker, label=f"{p}, {rig} rig")
-    ax.set_xlabel(f"displacement amplitude at {nst.DRIVE_HZ:g} Hz (um)")
-    ax.set_ylabel("Eq. (1) (%)")
+    labels = (f"displacement amplitude at {nst.DRIVE_HZ:g} Hz (um)", "Eq. (1) (%)",
+              "Small displacements: both paths on both rigs")  # fmt: skip
+    return _finish(fig, ax, labels, out / FIGURES["realism_small"], force)
+
+
+def _finish(fig, ax, labels: tuple[str, str, str], path: Path, force: bool) -> Path:
+    """Label a log-log figure (x label, y label, title), grid and legend it, save it to ``path``."""
+    from tendonvib.analysis.plots import save_figure
+    from tendonvib.reproduction.figures import _close
+
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
-    ax.set_title("Small displacements: both paths on both rigs")
-    path = save_figure(fig, out / FIGURES["realism_small"], force=force)
+    ax.set_title(labels[2])
+    saved = save_figure(fig, path, force=force)
     _close(fig)
-    return path
+    return saved

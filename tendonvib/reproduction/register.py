@@ -16,6 +16,8 @@ from tendonvib.cosim.system import load_config
 from tendonvib.reproduction import paper
 from tendonvib.reproduction.experiments import FILTER_NOISE, nominal
 
+__all__ = ["SOURCES", "register"]
+
 SPEAKER, SLIDE = "Vibrator.Speaker", "Vibrator.EncoderSlide"
 CONDITIONING, INTEGRATOR, LOAD = (
     "Vibrator.AccelerometerConditioning",
@@ -23,6 +25,7 @@ CONDITIONING, INTEGRATOR, LOAD = (
     "Vibrator.TissueLoad",
 )
 G = 9.80665  # m/s^2 per g
+#: The sources an entry's value may have (see the module's docstring).
 SOURCES = ("calibrated", "data sheet", "literature", "assumed")
 #: Every comparison of the identification and control runs, which use the calibrated plant.
 PLANT = ["table1", "fig2", "table2", "eq4", "resonance", "fig5", "drive", "control", "encoder_mass", "small"]
@@ -424,7 +427,21 @@ def _drawn_rig() -> list[dict]:
 
 def register(results: dict) -> list[dict]:
     """Every value the reproduction uses that the paper does not give (see the module's
-    docstring), from the results' ``setup`` and studies."""
+    docstring), from the results' ``setup`` and studies.
+
+    Parameters
+    ----------
+    results : dict
+        The results so far (result name -> the data of its JSON file): ``setup`` (its
+        ``calibrated`` parameters, ``Ka_A_per_V`` and ``control``) and ``small_displacement``.
+
+    Returns
+    -------
+    list of dict
+        The entries (setup.json's ``register``), each with ``id``, ``what``, ``value`` (with its
+        unit), ``paper`` (what the paper says), ``source`` (one of :data:`SOURCES`), ``note`` and
+        ``affects`` (claim groups of :mod:`.comparisons`).
+    """
     return [
         *_plant(results["setup"]),
         *_mechanics(),

@@ -33,6 +33,8 @@ from tendonvib.cosim.system import load_config
 from tendonvib.fmus import analytic
 from tendonvib.reproduction import paper
 
+__all__ = ["SYSTEM", "daq_settings", "plant", "zoh_sos", "plant_gain", "RigPaths", "record", "drive"]
+
 #: The ready system whose DAQ (rate, ADC, DAC) and drive the studies take.
 SYSTEM = "sweep-encoder"
 
@@ -45,7 +47,13 @@ def _daq() -> dict:
 
 
 def daq_settings() -> dict:
-    """The ready system's DAQ rate (Hz), ADC and DAC (bits, range in V) and its swept-sine drive."""
+    """The ready system's DAQ rate (Hz), ADC and DAC (bits, range in V) and its swept-sine drive.
+
+    Returns
+    -------
+    dict
+        ``fs_hz``, ``adc``, ``dac`` and ``drive`` (the source's options). Cached: do not change it.
+    """
     return _daq()
 
 
@@ -57,7 +65,18 @@ def _bilinear(tf: analytic.Rational, fs_hz: float) -> np.ndarray:
 
 def plant(order: int = 0) -> analytic.Rational:
     """Command (V) -> the cone's displacement (m, ``order`` 0) or acceleration (m/s^2, ``order`` 2):
-    Eq. (3) with Table II's encoder row, times s^order."""
+    Eq. (3) with Table II's encoder row, times s^order.
+
+    Parameters
+    ----------
+    order : int
+        Power of s: 0 displacement, 2 acceleration.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        Numerator and denominator in s, highest power first.
+    """
     e = paper.TABLE2["encoder"]
     k, wn, z = e["K_mm_per_V"] * 1e-3, e["wn_rad_s"], e["zeta"]
     return np.array([k * wn**2] + [0.0] * order), np.array([1.0, 2 * z * wn, wn**2])
@@ -65,7 +84,20 @@ def plant(order: int = 0) -> analytic.Rational:
 
 def zoh_sos(tf: analytic.Rational, fs_hz: float) -> np.ndarray:
     """A continuous response driven through a zero-order hold, exact at the instants (state space,
-    ``cont2discrete`` ZOH), as second-order sections."""
+    ``cont2discrete`` ZOH), as second-order sections.
+
+    Parameters
+    ----------
+    tf : (array_like, array_like)
+        Numerator and denominator in s, highest power first (proper).
+    fs_hz : float
+        The hold's rate, Hz.
+
+    Returns
+    -------
+    numpy.ndarray
+        Second-order sections (``scipy.signal.sosfilt``'s), a strictly proper path's delay included.
+    """
     ss = signal.tf2ss(*tf)
     a, b, c, d, _ = signal.cont2discrete(ss, 1.0 / fs_hz, method="zoh")
     num, den = signal.ss2tf(a, b, c, d)
@@ -76,7 +108,23 @@ def zoh_sos(tf: analytic.Rational, fs_hz: float) -> np.ndarray:
 
 
 def plant_gain(f_hz: float) -> float:
-    """|G(j 2 pi f)| of the attached plant (Table II's encoder row), m/V."""
+    """|G(j 2 pi f)| of the attached plant (Table II's encoder row).
+
+    Parameters
+    ----------
+    f_hz : float
+        Frequency, Hz.
+
+    Returns
+    -------
+    float
+        Gain, m/V.
+
+    Examples
+    --------
+    >>> round(plant_gain(0.0), 7)  # Table II's |K|, 0.6789 mm/V
+    0.0006789
+    """
     e = paper.TABLE2["encoder"]
     s = 2j * np.pi * f_hz
     return float(abs(e["K_mm_per_V"] * 1e-3 * e["wn_rad_s"] ** 2 / (s**2 + 2 * e["zeta"] * e["wn_rad_s"] * s
@@ -87,7 +135,25 @@ def plant_gain(f_hz: float) -> float:
 class RigPaths:
     """One rig's paths at the DAQ rate: from the held command through the plant and the board to
     the ADC and through the analog integrator, the noise it adds (None: the ideal rig), the
-    declared sensitivity the digital path divides by."""
+    declared sensitivity the digital path divides by.
+
+    Parameters
+    ----------
+    name : str
+        ``"ideal"`` or ``"seed <n>"``.
+    fs_hz : float
+        DAQ rate, Hz.
+    to_adc : numpy.ndarray
+        Second-order sections, held command (V) -> the ADC's acceleration channel (V).
+    to_analog : numpy.ndarray
+        Second-order sections, held command (V) -> the analog integrator's output (V).
+    sensitivity : float
+        The board's declared sensitivity, V/(m/s^2).
+    noise : RigNoise or None
+        What the rig adds at the ADC's channels (None: the ideal rig).
+    seed : int or None
+        The rig's seed (None: the ideal rig).
+    """
 
     name: str
     fs_hz: float
@@ -99,7 +165,19 @@ class RigPaths:
 
     @classmethod
     def make(cls, seed: int | None, run_seed: int = 0) -> RigPaths:
-        """The ideal rig (``seed`` None) or the rig ``seed`` draws (cosim/imperfections.py)."""
+        """The ideal rig (``seed`` None) or the rig ``seed`` draws (cosim/imperfections.py).
+
+        Parameters
+        ----------
+        seed : int or None
+            The rig's seed (None: the ideal rig).
+        run_seed : int
+            The seed of the noise's run (:class:`~tendonvib.cosim.imperfections.RigNoise`).
+
+        Returns
+        -------
+        RigPaths
+        """
         fs = _daq()["fs_hz"]
         nominal = Rig.nominal(fs)
         rig = nominal if seed is None else Rig.drawn(seed, SYSTEM, fs)
@@ -124,7 +202,18 @@ class RigPaths:
         return cls(name, fs, to_adc, to_analog, nominal.adc_sensitivity, noise, seed)
 
     def added(self, n: int) -> dict[str, np.ndarray]:
-        """The voltage this rig adds to each ADC channel over ``n`` samples from t = 0, V (zeros: ideal)."""
+        """The voltage this rig adds to each ADC channel from t = 0.
+
+        Parameters
+        ----------
+        n : int
+            Samples.
+
+        Returns
+        -------
+        dict of numpy.ndarray
+            ``accel`` and ``analog``, V (zeros: the ideal rig).
+        """
         if self.noise is None:
             return {"accel": np.zeros(n), "analog": np.zeros(n)}
         return self.noise(np.arange(n) / self.fs_hz)
@@ -133,7 +222,22 @@ class RigPaths:
 def record(paths: RigPaths, held: np.ndarray, added: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """What the ADC records for a command the DAC holds (V, from :func:`drive`; from rest) with
     the rig's ``added`` voltages: ``accel_mps2`` (the ADC's acceleration channel divided by the
-    declared sensitivity) and ``analog_m`` (the analog integrator's output at 1 V/mm), both quantised."""
+    declared sensitivity) and ``analog_m`` (the analog integrator's output at 1 V/mm), both quantised.
+
+    Parameters
+    ----------
+    paths : RigPaths
+        The rig.
+    held : numpy.ndarray
+        The command as the DAC holds it, V.
+    added : dict of numpy.ndarray
+        The voltages the rig adds at the ADC's channels (``accel``, ``analog``), V.
+
+    Returns
+    -------
+    dict of numpy.ndarray
+        ``accel_mps2`` (m/s^2) and ``analog_m`` (m).
+    """
     s = _daq()["adc"]
     adc = daq.adc(int(s["bits"]), float(s["range_V"]))
     v_adc = signal.sosfilt(paths.to_adc, held) + added["accel"]
@@ -143,8 +247,21 @@ def record(paths: RigPaths, held: np.ndarray, added: dict[str, np.ndarray]) -> d
 
 
 def drive(command_V: np.ndarray, fs_hz: float) -> tuple[np.ndarray, np.ndarray]:
-    """The cone's displacement (m) at the DAQ instants for a command (V), and the command as the
-    DAC holds it (its 12-bit levels: the input of :func:`record`)."""
+    """The cone's displacement at the DAQ instants for a command, and the command as the DAC
+    holds it (its 12-bit levels: the input of :func:`record`).
+
+    Parameters
+    ----------
+    command_V : numpy.ndarray
+        The command, V.
+    fs_hz : float
+        DAQ rate, Hz.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        The displacement (m) and the held command (V).
+    """
     s = _daq()["dac"]
     u = daq.dac(int(s["bits"]), float(s["range_V"])).convert(command_V)[0]
     return signal.sosfilt(zoh_sos(plant(0), fs_hz), u), u

@@ -19,17 +19,39 @@ import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from tendonvib import files, interrupts
 from tendonvib.errors import OutputError
 from tendonvib.files import output_lock, write_json
-from tendonvib.reproduction import comparisons, figures, realism, sections, valve_section
+from tendonvib.reproduction import (
+    comparisons,
+    figures,
+    realism,
+    rig_spread,
+    rig_spread_section,
+    sections,
+    valve_section,
+)
 from tendonvib.reproduction import control as amplitude_control
 from tendonvib.reproduction import experiments as ex
 from tendonvib.reproduction.identification import detached, table2
 from tendonvib.reproduction.register import register
 from tendonvib.reproduction.report import Report
 from tendonvib.reproduction.table1 import table1
+
+__all__ = [
+    "JSON_FILES",
+    "REPORT_FILES",
+    "SECTIONS",
+    "RIG",
+    "outputs",
+    "output_folder",
+    "staging",
+    "publish",
+    "reproduce",
+    "build_report",
+]
 
 #: Result name -> its JSON file in the output folder.
 JSON_FILES = {
@@ -60,6 +82,7 @@ SECTIONS = (
     (sections.encoder_mass_section, "encoder_mass"),
     (sections.small_displacement_section, "small_displacement"),
     (realism.section, "realism"),
+    (rig_spread_section.section, "realism"),
     (sections.control_section, "control"),
     (valve_section.section, "valve"),
     (sections.register_section, "setup"),
@@ -80,7 +103,24 @@ def outputs() -> list[str]:
 
 def output_folder(out_dir: Path | str, force: bool = False) -> Path:
     """The reproduction's folder, checked but not created: refused if it is a file, cannot be
-    written, or holds any output of a previous reproduction (unless ``force``)."""
+    written, or holds any output of a previous reproduction (unless ``force``).
+
+    Parameters
+    ----------
+    out_dir : path-like
+        The output folder.
+    force : bool
+        Accept a folder that holds outputs of a previous reproduction (they will be replaced).
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    OutputError
+        It is a file, cannot be written, or holds outputs and ``force`` is false.
+    """
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise OutputError(f"--out {out} is a file; give a folder for the report")
@@ -151,6 +191,24 @@ def staging(out: Path, force: bool = False) -> Iterator[Path]:
     killed reproductions are removed; a reproduction into ``out`` running meanwhile holds the
     lock, and this one is refused at once (:class:`~tendonvib.errors.OutputError`), its staging
     folder untouched.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The output folder.
+    force : bool
+        As :func:`output_folder`'s.
+
+    Yields
+    ------
+    pathlib.Path
+        The staging folder.
+
+    Raises
+    ------
+    OutputError
+        ``out`` is the root folder or refused by :func:`output_folder`, a reproduction into it is
+        running, or no staging folder can be made.
     """
     place = out.resolve()
     if not place.name:
@@ -174,7 +232,20 @@ def staging(out: Path, force: bool = False) -> Iterator[Path]:
 def publish(stage: Path, out: Path) -> None:
     """Move every output from ``stage`` into ``out`` (created if needed), replacing earlier ones,
     the reports last, all or none (:func:`tendonvib.files.publish`: after a failure every earlier
-    output is as it was); anything else in ``stage`` (the Dask sweep's working folder) is left."""
+    output is as it was); anything else in ``stage`` (the Dask sweep's working folder) is left.
+
+    Parameters
+    ----------
+    stage : pathlib.Path
+        The staging folder, holding every output.
+    out : pathlib.Path
+        The output folder.
+
+    Raises
+    ------
+    OutputError
+        ``out`` cannot be made, or an output cannot be moved.
+    """
     with interrupts.deferred(drop=True):  # the renames are not cut in half
         try:
             out.mkdir(exist_ok=True)
@@ -206,12 +277,12 @@ def _identify_and_control(r: dict, out: Path, quick: bool, stage) -> None:
 def _run(out: Path, quick: bool, progress) -> dict:
     """Run everything and write every output into the empty folder ``out``."""
     t_start = time.perf_counter()
-    count = iter(range(1, 8))
+    count = iter(range(1, 9))
 
     def stage(text):
-        progress(f"[{next(count)}/7] {text} ({time.perf_counter() - t_start:.0f} s)")
+        progress(f"[{next(count)}/8] {text} ({time.perf_counter() - t_start:.0f} s)")
 
-    r = {"setup": ex.setup() | {"rig": RIG}, "quick": quick}
+    r: dict[str, Any] = {"setup": ex.setup() | {"rig": RIG}, "quick": quick}
     stage("Table I: sweeps at seven rates, decimated, swept cosine, corners")
     r["table1"], t1x = table1(quick)
     r["table1"]["fig2_inset"] = figures.inset(t1x["run20k"])
@@ -229,6 +300,10 @@ def _run(out: Path, quick: bool, progress) -> dict:
     figures.small_plot(r["small_displacement"], out)
     r["realism"], realism_arrays = realism.study(quick)
     realism.figures(r["realism"], realism_arrays, out)
+    stage("identification and lock-in control over drawn rigs")
+    model = ex.feedforward_model(r["detached"]["paper_method"]["1-100 Hz"]["digital"])
+    r["realism"] |= rig_spread.study(model, quick, progress)
+    rig_spread_section.figure(r["realism"], out)
     r["valve"] = valve_section.study(quick)
     valve_section.figure(r["valve"], out)
     r["setup"]["register"] = register(r)
@@ -249,6 +324,29 @@ def reproduce(out_dir: Path | str, quick: bool = False, force: bool = False, pro
     ``out_dir`` is locked meanwhile: a second reproduction into it is refused at once, and a
     staging folder a killed one left beside it is removed.
     Ctrl-C, however a library passes it on, is one KeyboardInterrupt saying nothing was written.
+
+    Parameters
+    ----------
+    out_dir : path-like
+        The output folder.
+    quick : bool
+        Shorter signals (the same experiments; for CI).
+    force : bool
+        Replace the outputs of a previous reproduction there.
+    progress : callable
+        Called with a line of text at each stage.
+
+    Returns
+    -------
+    dict
+        Result name -> the data of its JSON file.
+
+    Raises
+    ------
+    OutputError
+        The folder is refused (:func:`output_folder`) or cannot be written.
+    KeyboardInterrupt
+        On Ctrl-C; nothing was written.
     """
     out = output_folder(out_dir, force)
 
@@ -271,9 +369,22 @@ def reproduce(out_dir: Path | str, quick: bool = False, force: bool = False, pro
 
 def build_report(results: dict) -> tuple[Report, dict]:
     """The report of a reproduction's results, and the comparisons its sentences were chosen
-    from: each claim and cause that a sentence states carries that sentence's words (``said``)."""
+    from: each claim and cause that a sentence states carries that sentence's words (``said``).
+
+    Parameters
+    ----------
+    results : dict
+        Result name -> the data of its JSON file; a section whose result is missing is left out
+        (:data:`SECTIONS`).
+
+    Returns
+    -------
+    (Report, dict)
+        The report (:class:`~.report.Report`) and the comparisons (``conclusions.json``).
+    """
     found = comparisons.all_comparisons(results)
     realism.comparisons(results, found)
+    rig_spread_section.comparisons(results, found)
     valve_section.comparisons(results, found)
     title = "Reproduction of Celik, Gilbert & O'Malley (2013), section III"
     rep = Report(title + (" — quick run" if results.get("quick") else ""))

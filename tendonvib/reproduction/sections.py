@@ -17,6 +17,22 @@ from tendonvib.reproduction import comparisons as cmp
 from tendonvib.reproduction import paper
 from tendonvib.reproduction.figures import NAMES, PHASE_REFERENCE_HZ
 
+__all__ = [
+    "said",
+    "because",
+    "intro",
+    "not_reproduced_section",
+    "register_section",
+    "table1_section",
+    "filters_section",
+    "table2_section",
+    "detached_section",
+    "feedforward_section",
+    "encoder_mass_section",
+    "small_displacement_section",
+    "control_section",
+]
+
 NAME = {"held": "held drive", "decimated": "decimated record", "swept_cosine": "swept-cosine law"}
 SYMBOL = cmp.SYMBOL
 #: How each unit's numbers are written.
@@ -103,6 +119,8 @@ def _outcome(c: dict) -> str:
         return f"{v}: beyond {_reference(c)}{over}"
     if test == "at_most":
         return f"{v}, {_diff(c)} from {_reference(c)}: {'within' if ok else 'beyond'} the {_tol(c)} tolerance"
+    if test == "at_least":
+        return f"{v}: {'at least' if ok else 'below'} {_reference(c)}"
     if c["measure"] == "absolute" and c["reference"] == 0:
         if test == "above":
             return f"{v}: {'above' if ok else 'not above'} {_reference(c)}"
@@ -117,7 +135,20 @@ def _outcome(c: dict) -> str:
 
 def said(rep, c: dict) -> str:
     """A claim in words: its value, its difference from its reference, its tolerance and its
-    outcome (or "not tested" and what would test it); kept in ``rep.phrases``."""
+    outcome (or "not tested" and what would test it); kept in ``rep.phrases``.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    c : dict
+        The claim (an entry of the comparisons' ``claims``, :meth:`~.comparisons.Ledger.claim`).
+
+    Returns
+    -------
+    str
+        The words.
+    """
     text = f"not tested: it needs {c['needs']}" if not c["tested"] else _outcome(c)
     if c.get("by_construction") and c["tested"]:
         text += " (by construction)"
@@ -135,7 +166,24 @@ def _where(paths: list[str]) -> str:
 
 def because(rep, cause: dict, claim: str, negation: str = "") -> str:
     """A cause in words: ``claim`` with the runs that show it, ``negation`` with the runs that
-    contradict it, or ``claim`` as a hypothesis; kept in ``rep.phrases``."""
+    contradict it, or ``claim`` as a hypothesis; kept in ``rep.phrases``.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    cause : dict
+        The cause (an entry of the comparisons' ``causes``, :meth:`~.comparisons.Ledger.cause`).
+    claim : str
+        What the cause states.
+    negation : str
+        What to say when the runs contradict it (default: "not so: " and ``claim``).
+
+    Returns
+    -------
+    str
+        The words.
+    """
     if cause["status"] == "shown":
         text = f"{claim} (shown by {_where(cause['evidence'])})"
     elif cause["status"] == "contradicted":
@@ -204,7 +252,18 @@ def _register_ref(r: dict, eid: str) -> str:
 
 
 def intro(rep, r: dict, c: dict) -> None:
-    """What was simulated and on which rig, what is calibrated, and how claims are decided."""
+    """What was simulated and on which rig, what is calibrated, and how claims are decided.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``setup`` (the rig, the calibrated values, the amplifier
+        settings, the register), ``table1``'s sensitivity rows, ``wall_s`` and ``quick``.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`): unused (the sections' common signature).
+    """
     s = r["setup"]
     rig = s.get("rig", {"name": "unnamed", "description": "not described"})
     cal = ", ".join(f"{x['parameter']} = {x['value']:.6g} {x['unit']} ({x['model']})" for x in s["calibrated"])
@@ -288,7 +347,18 @@ def _gap_cells(rep, group: str, claims: list[dict], total: int) -> list[str]:
 
 
 def not_reproduced_section(rep, r: dict, c: dict) -> None:
-    """The paper's statements whose claims do not hold or are not tested, with the best explanation."""
+    """The paper's statements whose claims do not hold or are not tested, with the best explanation.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): those the explanations name.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`): the claims, grouped by
+        :data:`~.comparisons.STATEMENT_GROUPS`, and the causes.
+    """
     rep.h2("What the paper reports that this does not reproduce")
     rep.p(
         "Each statement of the paper whose comparison below does not hold, or that no run here tests: the paper's "
@@ -553,7 +623,17 @@ EXPLAIN = {
 
 
 def register_section(rep, r: dict, c: dict) -> None:
-    """The register of modelling choices (setup.json's ``register``) as a table."""
+    """The register of modelling choices (setup.json's ``register``) as a table.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``setup.register``.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`): unused (the sections' common signature).
+    """
     rep.h2("Register of modelling choices")
     entries = r["setup"].get("register", [])
     rep.p(
@@ -713,7 +793,18 @@ def _fig2_text(rep, r: dict, c: dict) -> str:
 
 
 def table1_section(rep, r: dict, c: dict) -> None:
-    """Table I, its levels and rates, the rows each column reproduces, and Fig. 2's inset."""
+    """Table I, its levels and rates, the rows each column reproduces, and Fig. 2's inset.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``table1`` and the register.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`): ``table1``'s verdicts, the claims and the
+        causes.
+    """
     t1, _ = _open(rep, r, c, "table1", "Table I: accuracy of analog and digital integration against the encoder")
     rep.p(_table1_method(r))
     _table1_table(rep, t1)
@@ -750,7 +841,18 @@ def table1_section(rep, r: dict, c: dict) -> None:
 
 
 def filters_section(rep, r: dict, c: dict) -> None:
-    """The filter choices of section II-D, without and with accelerometer noise."""
+    """The filter choices of section II-D, without and with accelerometer noise.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``filters`` and the register.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`): ``filters``'s verdicts, the claims and the
+        causes.
+    """
     fs, v = _open(rep, r, c, "filters", "Filter study of section II-D")
     rep.table(
         ["order n", "fc (Hz)", "tested by the paper", "error, noise-free (%)", "error, with accelerometer noise (%)"],
@@ -841,7 +943,18 @@ def _bands_sentence(rep, r: dict, c: dict, bands: list[str]) -> str:
 
 
 def table2_section(rep, r: dict, c: dict) -> None:
-    """Table II and Fig. 3: the paper-method rows in both bands, their direction, the chains' share."""
+    """Table II and Fig. 3: the paper-method rows in both bands, their direction, the chains' share.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``table2`` and the register.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`): ``table2``'s verdicts, the claims and the
+        causes.
+    """
     t2, v = _open(rep, r, c, "table2", "Table II and Fig. 3: identification with the encoder attached")
     _table2_tables(rep, t2)
     bands = v["bands"]
@@ -871,7 +984,18 @@ def table2_section(rep, r: dict, c: dict) -> None:
 
 
 def detached_section(rep, r: dict, c: dict) -> None:
-    """Fig. 4 and Eq. (4): the paper-method fits, the plant, the bias against Table II's, the resonances."""
+    """Fig. 4 and Eq. (4): the paper-method fits, the plant, the bias against Table II's, the resonances.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``detached``.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`): ``detached``'s verdicts, the claims and the
+        causes.
+    """
     det, v = _open(rep, r, c, "detached", "Fig. 4 and Eq. (4): identification with the encoder detached")
     eq4 = det["paper_eq4"]
     rows = [[f"{n}, paper's method, {b}", *_param_cells(row)] for b, rs in det["paper_method"].items()
@@ -899,7 +1023,19 @@ def detached_section(rep, r: dict, c: dict) -> None:
 
 
 def feedforward_section(rep, r: dict, c: dict) -> None:
-    """Fig. 5: the feedforward runs with each identified model, and Eq. (4)'s own drive."""
+    """Fig. 5: the feedforward runs with each identified model, and Eq. (4)'s own drive.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``feedforward``, ``setup``'s amplifier settings and the
+        register.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`): ``feedforward``'s verdicts, the claims and the
+        causes.
+    """
     ff, v = _open(rep, r, c, "feedforward", "Fig. 5: feedforward displacement control")
     rows = []
     for label, run in ff["runs"].items():
@@ -947,7 +1083,17 @@ def feedforward_section(rep, r: dict, c: dict) -> None:
 
 
 def encoder_mass_section(rep, r: dict, c: dict) -> None:
-    """The encoder-mass sweep: resonance, damping and bandwidth against mass."""
+    """The encoder-mass sweep: resonance, damping and bandwidth against mass.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``encoder_mass`` and the register.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`): ``encoder_mass``'s verdicts.
+    """
     em, v = _open(rep, r, c, "encoder_mass", "Encoder-mass sweep")
     rep.table(
         ["encoder mass (g)", "resonance (Hz)", "zeta", "-3 dB bandwidth (Hz)"],
@@ -971,7 +1117,18 @@ def encoder_mass_section(rep, r: dict, c: dict) -> None:
 
 
 def small_displacement_section(rep, r: dict, c: dict) -> None:
-    """Small displacements: digital against analog, quantization, ADC bits and noise."""
+    """Small displacements: digital against analog, quantization, ADC bits and noise.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``small_displacement`` and the register.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`): ``small_displacement``'s verdicts, the claims
+        and the causes.
+    """
     sd, v = _open(rep, r, c, "small_displacement", "Small displacements: ADC resolution and accelerometer noise")
     rep.table(
         ["ADC bits"] + [str(b) for b in sd["adc_bits"]],
@@ -1120,8 +1277,18 @@ def _displacement_paragraph(rep, r: dict, c: dict, named: list[str]) -> None:
 
 
 def control_section(rep, r: dict, c: dict) -> None:
-    """The amplitude-control study (``control``: its loads; ``setup.control``: its settings): the
-    loads, the controllers and their figures."""
+    """The amplitude-control study: the loads, the controllers and their figures.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``control`` (the study's loads) and ``setup.control``
+        (its settings), and the register.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`): the claims and the causes.
+    """
     from tendonvib.reproduction.control import figure_name
 
     loads = r["control"]

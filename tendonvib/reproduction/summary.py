@@ -7,10 +7,32 @@ from dataclasses import dataclass
 
 from tendonvib.reproduction import paper
 
+__all__ = ["SummaryRow", "summary", "format_summary"]
+
 
 @dataclass
 class SummaryRow:
-    """Dominant mode of one setup: K (m/V), zeta, wn (rad/s), resonance peak (Hz, m/V)."""
+    """Dominant mode of one setup: K (m/V), zeta, wn (rad/s), resonance peak (Hz, m/V).
+
+    Parameters
+    ----------
+    setup : str
+        The setup's name (a key of :data:`SETUPS`).
+    K_m_per_V : float
+        Static gain, m/V.
+    zeta : float
+        Damping ratio.
+    wn_rad_s : float
+        Natural frequency, rad/s.
+    fn_hz : float
+        Natural frequency, Hz.
+    peak_hz : float
+        Frequency of the resonance peak, Hz.
+    peak_m_per_V : float
+        Gain at the peak, m/V.
+    paper : dict
+        The paper's values: ``K_mm_per_V`` (mm/V), ``zeta``, ``wn_rad_s`` (rad/s).
+    """
 
     setup: str
     K_m_per_V: float
@@ -51,7 +73,18 @@ def summary() -> list[SummaryRow]:
 
 
 def format_summary(rows: list[SummaryRow]) -> str:
-    """The summary as the table ``tendonvib summary`` prints."""
+    """The summary as the table ``tendonvib summary`` prints.
+
+    Parameters
+    ----------
+    rows : list of SummaryRow
+        :func:`summary`'s rows.
+
+    Returns
+    -------
+    str
+        The table, gains in mm/V.
+    """
     lines = [
         "Frequency response of the vibrator, command voltage -> displacement (linearised FMUs)",
         f"{'setup':28s} {'K (mm/V)':>10s} {'zeta (-)':>9s} {'wn (rad/s)':>11s} {'fn (Hz)':>8s} "

@@ -29,6 +29,8 @@ sweep's frequency f(t).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from tendonvib.errors import ConfigError
@@ -36,6 +38,23 @@ from tendonvib.reproduction import paper
 from tendonvib.reproduction.experiments import eq1, nominal, rate_of, run, sweep_config, sweep_duration
 from tendonvib.signals.integration import integrate_acceleration
 from tendonvib.signals.metrics import percent_error
+
+__all__ = [
+    "EXACT_RATE_HZ",
+    "DECIMATION",
+    "INTEGRATOR",
+    "CORNER_STEPS",
+    "rates",
+    "decimate",
+    "decimated_pct",
+    "swept_cosine_top_hz",
+    "swept_cosine",
+    "corners_hz",
+    "corner_variants",
+    "predicted_pct",
+    "predicted",
+    "table1",
+]
 
 #: The paper's row labels whose loop rate is not the label itself: "66.7" is a 15-ms loop.
 EXACT_RATE_HZ = {66.7: 200.0 / 3.0}
@@ -52,14 +71,44 @@ def rates() -> list[tuple[float, float]]:
 
 
 def decimate(x: np.ndarray, q: int) -> np.ndarray:
-    """``x`` brought to 1/q of its rate through the anti-alias filter of :data:`DECIMATION`."""
+    """``x`` brought to 1/q of its rate through the anti-alias filter of :data:`DECIMATION`.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        The record.
+    q : int
+        Decimation factor (1: ``x`` itself).
+
+    Returns
+    -------
+    numpy.ndarray
+    """
     from scipy import signal
 
     return x if q == 1 else signal.resample_poly(x, 1, q)
 
 
 def decimated_pct(run20k, rate_hz: float) -> tuple[float, float]:
-    """(analog, digital) Eq. (1) of the 20-kHz record decimated offline to ``rate_hz``."""
+    """(analog, digital) Eq. (1) of the 20-kHz record decimated offline to ``rate_hz``.
+
+    Parameters
+    ----------
+    run20k : Channels
+        Table I's first row's run.
+    rate_hz : float
+        The row's rate, Hz (the run's rate over a whole number).
+
+    Returns
+    -------
+    (float, float)
+        Percent errors, %.
+
+    Raises
+    ------
+    ConfigError
+        The run's rate is not a whole multiple of ``rate_hz``.
+    """
     ratio = rate_of(run20k) / rate_hz
     q = int(round(ratio))
     if abs(ratio - q) > 1e-9 * ratio:
@@ -72,19 +121,57 @@ def decimated_pct(run20k, rate_hz: float) -> tuple[float, float]:
 
 
 def swept_cosine_top_hz(f0_hz: float, f1_hz: float) -> float:
-    """Where the instantaneous frequency of ``cos(2 pi f(t) t)`` ends, f(t) linear from f0 to f1: 2 f1 - f0."""
+    """Where the instantaneous frequency of ``cos(2 pi f(t) t)`` ends, f(t) linear from f0 to f1: 2 f1 - f0.
+
+    Parameters
+    ----------
+    f0_hz, f1_hz : float
+        The law's start and end frequency, Hz.
+
+    Returns
+    -------
+    float
+        Hz.
+
+    Examples
+    --------
+    >>> swept_cosine_top_hz(1.0, 50.0)
+    99.0
+    """
     return 2 * f1_hz - f0_hz
 
 
 def swept_cosine(config: dict) -> dict:
-    """A sweep system with the swept-cosine law in place of its linear sweep (see module doc)."""
+    """A sweep system with the swept-cosine law in place of its linear sweep (see module doc).
+
+    Parameters
+    ----------
+    config : dict
+        A sweep system's configuration (:func:`~.experiments.sweep_config`), changed in place.
+
+    Returns
+    -------
+    dict
+        ``config``.
+    """
     options = config["components"]["source"]["options"]
     options["f1_hz"] = swept_cosine_top_hz(options["f0_hz"], options["f1_hz"])
     return config
 
 
 def corners_hz(parameters: dict) -> dict:
-    """The analog integrator's high-pass and integrator corners (Hz) with ``parameters`` over its start values."""
+    """The analog integrator's high-pass and integrator corners with ``parameters`` over its start values.
+
+    Parameters
+    ----------
+    parameters : dict
+        ``Vibrator.AnalogDoubleIntegrator`` parameters (``R_hp``, ``C_hp``, ``R_f``, ``C_f``; SI).
+
+    Returns
+    -------
+    dict
+        ``high_pass`` and ``integrator``, Hz.
+    """
     p = {k: nominal(INTEGRATOR, k) for k in ("R_hp", "C_hp", "R_f", "C_f")} | parameters
     return {"high_pass": 1 / (2 * np.pi * p["R_hp"] * p["C_hp"]), "integrator": 1 / (2 * np.pi * p["R_f"] * p["C_f"])}
 
@@ -105,7 +192,20 @@ def corner_variants() -> list[tuple[str, dict]]:
 
 
 def predicted_pct(run_, chain) -> tuple[float, float]:
-    """Eq. (1) predicted from a chain's response along the run's sweep, and with its phase error alone."""
+    """Eq. (1) predicted from a chain's response along the run's sweep, and with its phase error alone.
+
+    Parameters
+    ----------
+    run_ : Channels
+        A sweep run (its source's options give the sweep; the encoder's envelope weighs it).
+    chain : MeasurementChain
+        The channel's response per unit of cone displacement (:class:`~tendonvib.cosim.rig.MeasurementChain`).
+
+    Returns
+    -------
+    (float, float)
+        The total and the phase-only percent error, %.
+    """
     from scipy import signal
 
     from tendonvib.signals.sources import SweptSine
@@ -122,7 +222,18 @@ def predicted_pct(run_, chain) -> tuple[float, float]:
 
 def predicted(run_) -> dict:
     """The analog and digital channels' predictions of Eq. (1) for a run (see :func:`predicted_pct`),
-    from the rig of its configuration, per mm of cone displacement."""
+    from the rig of its configuration, per mm of cone displacement.
+
+    Parameters
+    ----------
+    run_ : Channels
+        A sweep run.
+
+    Returns
+    -------
+    dict
+        ``analog`` and ``digital``: ``total_pct`` and ``phase_only_pct``, %.
+    """
     from tendonvib.cosim.rig import Rig
 
     rig = Rig.from_config(run_.config, fs_hz=rate_of(run_))
@@ -156,10 +267,21 @@ def _sensitivity(duration: float, first_rate: float, held0: tuple[float, float],
 
 
 def table1(quick: bool = False) -> tuple[dict, dict]:
-    """Table I with its columns and sensitivity rows (see the module's docstring); returns
-    (data, {"run20k": the first row's run})."""
+    """Table I with its columns and sensitivity rows (see the module's docstring).
+
+    Parameters
+    ----------
+    quick : bool
+        A 10-s sweep instead of 30 s.
+
+    Returns
+    -------
+    (data, arrays)
+        ``data`` (JSON-ready, the ``table1.json`` file) and ``{"run20k": the first row's run}``.
+    """
     duration = sweep_duration(quick)
     rows = rates()
+    out: dict[str, Any]
     out = {name: {"analog_pct": [], "digital_pct": []} for name in ("held", "decimated", "swept_cosine")}
     runs = {}
     for _, rate in rows:

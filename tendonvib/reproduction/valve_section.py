@@ -25,9 +25,23 @@ by a run here, so each is stated as a hypothesis. The quick reproduction runs
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from tendonvib.files import atomic_output
 from tendonvib.reproduction import comparisons as cmp
+
+__all__ = [
+    "QUICK_CYCLES",
+    "MEAN_TOL",
+    "ABOUT_POINTS",
+    "RATIO_TOL",
+    "FIGURE",
+    "CHOICE_WORDS",
+    "study",
+    "figure",
+    "comparisons",
+    "section",
+]
 
 QUICK_CYCLES = 2  # 4 landings per controller: about 4 s of co-simulation for both (CPU)
 MEAN_TOL = 0.05  # m/s, half the last digit of the fragment's 0.5 m/s
@@ -39,7 +53,21 @@ KINDS = ("exact", "fitted")
 
 
 def study(quick: bool = False) -> dict:
-    """Both controllers' impact velocities and the fragment's figures, as ``valve.json`` holds them."""
+    """Both controllers' impact velocities and the fragment's figures, as ``valve.json`` holds them.
+
+    Parameters
+    ----------
+    quick : bool
+        :data:`QUICK_CYCLES` cycles of each controller instead of every cycle of the ready systems.
+
+    Returns
+    -------
+    dict
+        ``cycles``, ``seed``, ``controllers`` (:func:`tendonvib.valve.experiment.run_controllers`),
+        ``percent`` (the shares in percent), ``reduction`` (the open loop's mean over the
+        decoupling's), ``fit``, and the fragment's figures (``fragment``, ``fragment_pct``,
+        ``fragment_ratio``).
+    """
     from tendonvib.valve import cycles
     from tendonvib.valve.experiment import FRAGMENT, fit_settings, run_controllers
 
@@ -65,7 +93,27 @@ def study(quick: bool = False) -> dict:
 
 
 def figure(valve: dict, out: Path, force: bool = False) -> Path:
-    """The histogram of both controllers' exact impact velocities into ``out``."""
+    """The histogram of both controllers' exact impact velocities into ``out`` (:data:`FIGURE`).
+
+    Parameters
+    ----------
+    valve : dict
+        :func:`study`'s data.
+    out : path-like
+        Folder of the figure.
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+        The figure.
+
+    Raises
+    ------
+    OutputError
+        The figure exists and ``force`` is false, or it cannot be written.
+    """
     from tendonvib.valve.experiment import histogram
 
     path = Path(out) / FIGURE
@@ -77,7 +125,7 @@ def figure(valve: dict, out: Path, force: bool = False) -> Path:
 def _fragment_claims(L: cmp.Ledger, kind: str) -> None:
     v, f = f"valve.controllers.{{c}}.{kind}", "valve.fragment"
     ol, dc = v.format(c="open-loop"), v.format(c="decoupling")
-    mps = {"measure": "absolute", "unit": "m/s"}
+    mps: dict[str, Any] = {"measure": "absolute", "unit": "m/s"}  # keywords of Ledger.claim
     L.claim(
         f"valve.open-loop.{kind}.mean",
         "valve.open-loop",
@@ -132,7 +180,16 @@ def _fragment_claims(L: cmp.Ledger, kind: str) -> None:
 
 
 def comparisons(results: dict, found: dict) -> None:
-    """Add the valve section's claims and causes to ``found``, in place (nothing without its results)."""
+    """Add the valve section's claims and causes to ``found``, in place (nothing without its results).
+
+    Parameters
+    ----------
+    results : dict
+        Result name -> the data of its JSON file (``valve``: :func:`study`'s).
+    found : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`); its ``claims`` and
+        ``causes`` get the section's.
+    """
     if "valve" not in results:
         return
     L = cmp.Ledger(results)
@@ -195,7 +252,18 @@ def _rows(r: dict) -> list[list]:
 
 
 def section(rep, r: dict, c: dict) -> None:
-    """The valve actuator's impact velocities against the fragment's bench figures."""
+    """The valve actuator's impact velocities against the fragment's bench figures.
+
+    Parameters
+    ----------
+    rep : Report
+        The report being written (:class:`~.report.Report`).
+    r : dict
+        The results (result name -> the data of its JSON file): ``valve``.
+    c : dict
+        The computed comparisons (:func:`~.comparisons.all_comparisons`, with :func:`comparisons`'
+        claims and causes).
+    """
     from tendonvib.reproduction import sections as s
 
     v, claims, causes = r["valve"], c["claims"], c["causes"]

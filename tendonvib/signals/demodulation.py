@@ -39,6 +39,8 @@ import numpy as np
 from tendonvib.checks import integer
 from tendonvib.errors import ConfigError
 
+__all__ = ["LockIn", "PhaseAverage", "demodulate"]
+
 TWO_PI = 2.0 * np.pi
 
 
@@ -48,6 +50,16 @@ class PhaseAverage:
     Inputs are complex columns (``(n, m)``); rows before the first full window are NaN. A
     stage starts at its first finite input row (earlier rows, NaN from a previous stage, are
     passed through as NaN).
+
+    Parameters
+    ----------
+    periods : int
+        Reference cycles the average spans (at least 1).
+
+    Raises
+    ------
+    ConfigError
+        If ``periods`` is not a positive integer.
     """
 
     def __init__(self, periods: int = 1):
@@ -61,6 +73,13 @@ class PhaseAverage:
         self.integral = np.zeros((0, 0), dtype=complex)  # running trapezoidal integral of z dphi
 
     def state(self) -> dict[str, np.ndarray]:
+        """The history, as real arrays.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``phase`` (rad), and ``z`` and ``integral`` as stacked real and imaginary parts.
+        """
         return {
             "phase": self.phase.copy(),
             "z": np.stack([self.z.real, self.z.imag]),
@@ -68,12 +87,37 @@ class PhaseAverage:
         }
 
     def set_state(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from a history saved by :meth:`state`.
+
+        Parameters
+        ----------
+        state : dict of str to numpy.ndarray
+            What :meth:`state` returned.
+        """
         self.phase = np.array(state["phase"], dtype=float)
         self.z = np.asarray(state["z"][0]) + 1j * np.asarray(state["z"][1])
         self.integral = np.asarray(state["integral"][0]) + 1j * np.asarray(state["integral"][1])
 
     def process(self, phase: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """Averages at each of the new samples (``phase`` in rad, increasing; ``z`` shape ``(n, m)``)."""
+        """Averages at each of the new samples.
+
+        Parameters
+        ----------
+        phase : numpy.ndarray
+            Reference phase of the new samples, rad, shape ``(n,)``; it must increase.
+        z : numpy.ndarray
+            The new complex inputs, shape ``(n, m)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            The averages, complex, shape ``(n, m)``; NaN before the first full window.
+
+        Raises
+        ------
+        ConfigError
+            If the phase does not increase at every sample.
+        """
         out = np.full(z.shape, np.nan + 0j)
         if self.phase.size == 0:  # not started: skip rows that are not finite yet
             good = np.flatnonzero(np.all(np.isfinite(z), axis=1))
@@ -145,13 +189,28 @@ class LockIn:
         return 0.5 * self.settling_cycles
 
     def reset(self) -> None:
+        """Forget everything (every stage)."""
         for stage in self.stages:
             stage.reset()
 
     def state(self) -> dict[str, np.ndarray]:
+        """Every stage's :meth:`PhaseAverage.state`, keyed ``"<stage>.<name>"``.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            The stages' histories.
+        """
         return {f"{i}.{k}": v for i, s in enumerate(self.stages) for k, v in s.state().items()}
 
     def set_state(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from :meth:`state`.
+
+        Parameters
+        ----------
+        state : dict of str to numpy.ndarray
+            What :meth:`state` returned.
+        """
         for i, s in enumerate(self.stages):
             s.set_state({k: state[f"{i}.{k}"] for k in ("phase", "z", "integral")})
 
@@ -160,8 +219,29 @@ class LockIn:
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Amplitudes at each new sample: ``(Y, mean)``, shapes like ``signals`` and ``averaged``.
 
-        ``phase`` (rad) must increase; ``signals`` and ``averaged`` are arrays of ``len(phase)``
-        rows (1-D for one column). NaN until ``settling_cycles`` cycles have been seen.
+        NaN until ``settling_cycles`` cycles have been seen.
+
+        Parameters
+        ----------
+        phase : numpy.ndarray
+            Reference phase of the new samples, rad; it must increase.
+        signals : numpy.ndarray
+            Signals to demodulate, ``len(phase)`` rows (1-D for one column), any unit.
+        averaged : numpy.ndarray, optional
+            Columns to average over the same window (e.g. time in s or frequency in Hz, to
+            know when and where the estimate applies), ``len(phase)`` rows (1-D for one).
+
+        Returns
+        -------
+        Y : numpy.ndarray
+            Complex amplitude of each signal, ``y = Im(Y exp(j phi))``, in the signal's unit.
+        mean : numpy.ndarray or None
+            The window's plain average of ``averaged`` (None without it).
+
+        Raises
+        ------
+        ConfigError
+            If the phase does not increase at every sample.
         """
         phase = np.asarray(phase, dtype=float)
         y = np.asarray(signals)
@@ -186,6 +266,37 @@ class LockIn:
 
 
 def demodulate(phase: np.ndarray, signal: np.ndarray, periods: int = 1, stages: int = 2) -> np.ndarray:
-    """Complex amplitude of a recorded ``signal`` at the reference ``phase`` (rad), sample by sample:
-    :class:`LockIn` over the whole record (NaN for the first ``periods * stages`` cycles)."""
+    """Complex amplitude of a recorded ``signal`` at the reference ``phase``, sample by sample.
+
+    :class:`LockIn` over the whole record (NaN for the first ``periods * stages`` cycles).
+
+    Parameters
+    ----------
+    phase : numpy.ndarray
+        Reference phase, rad; it must increase.
+    signal : numpy.ndarray
+        The record, ``len(phase)`` rows (1-D for one column), any unit.
+    periods : int
+        Reference cycles per averaging stage.
+    stages : int
+        Averaging stages in cascade.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex amplitude ``Y`` (``y = Im(Y exp(j phi))``), in the signal's unit.
+
+    Raises
+    ------
+    ConfigError
+        If the phase does not increase, or ``periods`` or ``stages`` is not a positive integer.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> phase = 2 * np.pi * 20 * np.arange(2000) / 1000.0  # 20 Hz at 1 kHz
+    >>> Y = demodulate(phase, 0.5 * np.sin(phase + 0.3))
+    >>> bool(np.isnan(Y[:99]).all()), round(float(abs(Y[-1])), 6), round(float(np.angle(Y[-1])), 6)
+    (True, 0.5, 0.3)
+    """
     return LockIn(periods, stages).process(phase, signal)[0]

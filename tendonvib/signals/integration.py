@@ -17,11 +17,37 @@ from scipy import signal
 
 from tendonvib.errors import ConfigError
 
+__all__ = ["DigitalDoubleIntegrator", "double_integrator_sos", "integrate_acceleration"]
+
 
 def double_integrator_sos(fs_hz: float, order: int = 2, fc_hz: float = 1.0) -> np.ndarray:
-    """Second-order sections of HPF -> integral -> HPF -> integral -> HPF at sampling rate ``fs_hz``.
+    """Second-order sections of HPF -> integral -> HPF -> integral -> HPF (section II-D).
 
     Input in m/s^2, output in m.
+
+    Parameters
+    ----------
+    fs_hz : float
+        Sampling rate, Hz.
+    order : int
+        Butterworth order of each of the three high-pass stages (paper: 2).
+    fc_hz : float
+        Their cut-off, Hz (paper: 1), between 0 and ``fs_hz / 2``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Second-order sections, shape ``(sections, 6)``, as ``scipy.signal.sosfilt`` takes.
+
+    Raises
+    ------
+    ConfigError
+        If ``order`` is not a positive integer or ``fc_hz`` is not below the Nyquist frequency.
+
+    Examples
+    --------
+    >>> double_integrator_sos(20000.0).shape  # three order-2 high-passes, two trapezoids
+    (5, 6)
     """
     if order < 1 or int(order) != order:
         raise ConfigError(f"digital integrator: the Butterworth order must be a positive integer, got {order!r}")
@@ -58,7 +84,18 @@ class DigitalDoubleIntegrator:
         self.zi = np.zeros((self.sos.shape[0], 2))
 
     def process(self, acceleration: np.ndarray) -> np.ndarray:
-        """Integrate a block of accelerations (m/s^2) into displacements (m), keeping the state."""
+        """Integrate a block of accelerations into displacements, keeping the state.
+
+        Parameters
+        ----------
+        acceleration : numpy.ndarray
+            The block's accelerations, m/s^2, 1-D.
+
+        Returns
+        -------
+        numpy.ndarray
+            Displacements, m, one per sample.
+        """
         y, self.zi = signal.sosfilt(self.sos, np.asarray(acceleration, dtype=float), zi=self.zi)
         return y
 
@@ -66,7 +103,27 @@ class DigitalDoubleIntegrator:
 def integrate_acceleration(acceleration: np.ndarray, fs_hz: float, order: int = 2, fc_hz: float = 1.0) -> np.ndarray:
     """Displacement from a recorded acceleration by the section II-D cascade, offline.
 
-    ``acceleration`` in L/s^2 gives a displacement in L (m/s^2 -> m). The same filter as the
-    co-simulation's ``double_integrator`` block, started from rest.
+    The same filter as the co-simulation's ``double_integrator`` block, started from rest.
+
+    Parameters
+    ----------
+    acceleration : numpy.ndarray
+        Recorded acceleration, L/s^2 (e.g. m/s^2), 1-D.
+    fs_hz : float
+        Sampling rate, Hz.
+    order : int
+        Butterworth order of each high-pass stage (paper: 2).
+    fc_hz : float
+        Their cut-off, Hz (paper: 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        Displacement, L (m/s^2 -> m).
+
+    Raises
+    ------
+    ConfigError
+        If ``order`` or ``fc_hz`` is out of range (see :func:`double_integrator_sos`).
     """
     return DigitalDoubleIntegrator(fs_hz, order, fc_hz).process(np.asarray(acceleration, dtype=float))

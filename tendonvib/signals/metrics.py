@@ -6,6 +6,8 @@ import numpy as np
 
 from tendonvib.errors import ConfigError
 
+__all__ = ["percent_error"]
+
 
 def percent_error(
     estimate: np.ndarray, reference: np.ndarray, fs_hz: float | None = None, discard_s: float = 0.0
@@ -23,8 +25,26 @@ def percent_error(
     discard_s : float
         Seconds dropped at the start (the paper drops 3 s for Table I).
 
+    Returns
+    -------
+    float
+        The error, percent.
+
+    Raises
+    ------
+    ConfigError
+        If the shapes differ, ``discard_s`` comes without ``fs_hz`` or leaves no sample, or the
+        reference is identically zero.
+
+    Notes
+    -----
     Eq. (1) penalises amplitude and phase alike: a pure phase shift phi gives
     ``200 sin(phi / 2)`` percent.
+
+    Examples
+    --------
+    >>> round(percent_error([1.1, -2.2, 3.3], [1.0, -2.0, 3.0]), 9)  # 10 % too large everywhere
+    10.0
     """
     x = np.asarray(estimate, dtype=float)
     r = np.asarray(reference, dtype=float)

@@ -45,6 +45,11 @@ def pink_sos(fs_hz: float, f_low_hz: float, f_high_hz: float) -> np.ndarray:
         Sampling rate, Hz.
     f_low_hz, f_high_hz : float
         Band of the 1/f slope, Hz (``f_high_hz`` below ``fs_hz / 2``).
+
+    Returns
+    -------
+    numpy.ndarray
+        Second-order sections, shape ``(sections, 6)``.
     """
     decades = np.log10(f_high_hz / f_low_hz)
     n = max(1, int(np.ceil(decades * PAIRS_PER_DECADE)))
@@ -92,18 +97,53 @@ class NoiseSource:
         self.zi = np.zeros((0 if self.sos is None else len(self.sos), 2))
         self.level = np.zeros(1)
         self.step = self.walk * np.sqrt(1.0 / (2.0 * self.fs_hz))
+        #: Normal deviates drawn per sample: the white part's, the 1/f part's (with a corner) and
+        #: the walk's (with a walk), in that order.
+        self.columns = 1 + (self.sos is not None) + (self.walk > 0)
 
     def psd(self, f_hz) -> np.ndarray:
-        """The one-sided density the source is built to, unit^2/Hz, at ``f_hz`` (> 0)."""
+        """The one-sided density the source is built to.
+
+        Parameters
+        ----------
+        f_hz : float or array_like
+            Frequencies, Hz (> 0).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``w^2 (1 + f_c / f) + (q / (2 pi f))^2``, unit^2/Hz.
+        """
         f = np.asarray(f_hz, dtype=float)
         return self.white**2 * (1 + self.corner_hz / f) + (self.walk / (2 * np.pi * f)) ** 2
 
+    def deviates(self, n: int, out: np.ndarray | None = None) -> np.ndarray:
+        """The next ``n`` samples' normal deviates, shape ``(n, columns)`` (:attr:`columns`), drawn in
+        sample order from the source's generator; into ``out`` (C-contiguous, that shape) if given.
+        What :meth:`__call__` shapes; a caller that filters them itself (:class:`~tendonvib.cosim.
+        imperfections.RigNoise`) draws them here.
+
+        Parameters
+        ----------
+        n : int
+            Samples.
+        out : numpy.ndarray, optional
+            Where to write them (float64, ``(n, columns)``, C-contiguous).
+
+        Returns
+        -------
+        numpy.ndarray
+            The deviates (``out`` if given), unit variance.
+        """
+        if out is None:
+            return self.rng.standard_normal((n, self.columns))
+        return self.rng.standard_normal(out=out)
+
     def __call__(self, n: int) -> np.ndarray:
         """The next ``n`` samples."""
-        columns = 1 + (self.sos is not None) + (self.walk > 0)
-        z = self.rng.standard_normal((n, columns))
-        out = z[:, 0] * self.sigma
-        if self.sos is not None:
+        z = self.deviates(n)
+        out = z[:, 0] * self.sigma if self.sigma else np.zeros(n)  # a walk alone: its white deviates unused
+        if self.sos is not None and n:
             pink, self.zi = signal.sosfilt(self.sos, z[:, 1], zi=self.zi)
             out = out + pink
         if self.walk > 0:
@@ -117,7 +157,13 @@ class NoiseSource:
         return {"rng": self.rng.bit_generator.state, "zi": self.zi.tolist(), "level": self.level.tolist()}
 
     def set_state(self, state: dict) -> None:
-        """Continue from :meth:`state`."""
+        """Continue from :meth:`state`.
+
+        Parameters
+        ----------
+        state : dict
+            What :meth:`state` returned.
+        """
         self.rng.bit_generator.state = state["rng"]
         self.zi = np.array(state["zi"], dtype=float).reshape(self.zi.shape)
         self.level = np.array(state["level"], dtype=float)

@@ -10,12 +10,32 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 
 from tendonvib.errors import ConfigError
 
+__all__ = ["FrequencyProfile", "Multisine", "ProfileSine", "Sine", "SweptSine", "schroeder_phases"]
+
 
 def schroeder_phases(n_lines: int) -> np.ndarray:
-    """Schroeder phases ``phi_k = -pi k (k - 1) / K`` for K consecutive lines, k = 1..K, rad."""
+    """Schroeder phases ``phi_k = -pi k (k - 1) / K`` for K consecutive lines, k = 1..K.
+
+    Parameters
+    ----------
+    n_lines : int
+        Number of lines ``K``.
+
+    Returns
+    -------
+    numpy.ndarray
+        The phases, rad, one per line.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> schroeder_phases(4) / np.pi
+    array([-0. , -0.5, -1.5, -3. ])
+    """
     k = np.arange(1, n_lines + 1)
     return -np.pi * k * (k - 1) / n_lines
 
@@ -34,7 +54,12 @@ class Multisine:
         Period. The default 2**15 / 20 kHz = 1.6384 s matches the paper's H1 window of 2**15
         samples at 20 kHz, so a matching-window H1 estimate has no leakage.
     fs_hz : float
-        The sampling rate at which the peak is normalised.
+        The sampling rate at which the peak is normalised, Hz.
+
+    Raises
+    ------
+    ConfigError
+        If the band is empty, negative, reaches the Nyquist frequency or holds no line.
     """
 
     f_min_hz: float = 1.0
@@ -98,8 +123,29 @@ class Multisine:
 class SweptSine:
     """Swept sine ``amplitude sin(phi(t))`` from ``f0_hz`` to ``f1_hz`` over ``duration_s``.
 
-    ``law`` is ``"linear"`` (f = f0 + (f1 - f0) t / T) or ``"log"`` (f = f0 (f1/f0)^(t/T)).
     Paper, Table I: linear, 1-50 Hz, 30 s.
+
+    Parameters
+    ----------
+    f0_hz, f1_hz : float
+        Start and end frequencies, Hz (positive).
+    duration_s : float
+        Sweep duration ``T``, s (positive).
+    amplitude : float
+        Peak value (the source's unit, e.g. V).
+    law : str
+        ``"linear"`` (f = f0 + (f1 - f0) t / T) or ``"log"`` (f = f0 (f1/f0)^(t/T)).
+
+    Raises
+    ------
+    ConfigError
+        If ``law`` is neither, or a frequency or the duration is not positive.
+
+    Examples
+    --------
+    >>> sweep = SweptSine(f0_hz=1.0, f1_hz=50.0, duration_s=30.0)
+    >>> sweep.frequency([0.0, 15.0, 30.0])
+    array([ 1. , 25.5, 50. ])
     """
 
     f0_hz: float = 1.0
@@ -115,14 +161,36 @@ class SweptSine:
             raise ConfigError("swept sine frequencies and duration must be positive")
 
     def frequency(self, t: np.ndarray) -> np.ndarray:
-        """Instantaneous frequency, Hz."""
+        """Instantaneous frequency.
+
+        Parameters
+        ----------
+        t : array_like
+            Times, s.
+
+        Returns
+        -------
+        numpy.ndarray
+            Frequencies, Hz.
+        """
         x = np.asarray(t, dtype=float) / self.duration_s
         if self.law == "linear":
             return self.f0_hz + (self.f1_hz - self.f0_hz) * x
         return self.f0_hz * (self.f1_hz / self.f0_hz) ** x
 
     def phase(self, t: np.ndarray) -> np.ndarray:
-        """Instantaneous phase 2 pi int_0^t f dt, rad."""
+        """Instantaneous phase ``2 pi int_0^t f dt``.
+
+        Parameters
+        ----------
+        t : array_like
+            Times, s.
+
+        Returns
+        -------
+        numpy.ndarray
+            Phases, rad.
+        """
         t = np.asarray(t, dtype=float)
         T, f0, f1 = self.duration_s, self.f0_hz, self.f1_hz
         if self.law == "linear":
@@ -138,7 +206,17 @@ class SweptSine:
 
 @dataclass
 class Sine:
-    """Constant sine ``amplitude sin(2 pi f t + phase_rad)``."""
+    """Constant sine ``amplitude sin(2 pi f t + phase_rad)``.
+
+    Parameters
+    ----------
+    f_hz : float
+        Frequency, Hz.
+    amplitude : float
+        Peak value (the source's unit, e.g. V).
+    phase_rad : float
+        Phase at t = 0, rad.
+    """
 
     f_hz: float = 20.0
     amplitude: float = 1.0
@@ -148,19 +226,38 @@ class Sine:
         return self.amplitude * np.sin(2 * np.pi * self.f_hz * np.atleast_1d(t) + self.phase_rad)
 
 
-@dataclass
+@dataclass(init=False)
 class FrequencyProfile:
     """A piecewise-linear frequency profile f(t), held at its end values outside its times.
 
-    Paper, Fig. 5: from 20 to 100 Hz. ``times_s`` must increase.
+    Paper, Fig. 5: from 20 to 100 Hz.
+
+    Parameters
+    ----------
+    times_s : array_like
+        Times of the points, s; two or more, increasing.
+    freqs_hz : array_like
+        Frequencies at those times, Hz (positive), as many as ``times_s``.
+
+    Raises
+    ------
+    ConfigError
+        If the counts differ or are below two, the times do not increase, or a frequency is
+        not positive.
+
+    Examples
+    --------
+    >>> profile = FrequencyProfile([0.0, 1.0], [20.0, 100.0])
+    >>> profile.frequency([0.0, 0.5, 2.0])
+    array([ 20.,  60., 100.])
     """
 
-    times_s: list
-    freqs_hz: list
+    times_s: np.ndarray
+    freqs_hz: np.ndarray
 
-    def __post_init__(self):
-        self.times_s = np.asarray(self.times_s, dtype=float)
-        self.freqs_hz = np.asarray(self.freqs_hz, dtype=float)
+    def __init__(self, times_s: npt.ArrayLike, freqs_hz: npt.ArrayLike):
+        self.times_s = np.asarray(times_s, dtype=float)
+        self.freqs_hz = np.asarray(freqs_hz, dtype=float)
         if self.times_s.shape != self.freqs_hz.shape or self.times_s.size < 2:
             raise ConfigError("a frequency profile needs two or more (time, frequency) points of equal count")
         if np.any(np.diff(self.times_s) <= 0):
@@ -170,12 +267,34 @@ class FrequencyProfile:
         seg = np.diff(self.times_s) * 0.5 * (self.freqs_hz[1:] + self.freqs_hz[:-1])
         self._cycles = np.concatenate([[0.0], np.cumsum(seg)])
 
-    def frequency(self, t: np.ndarray) -> np.ndarray:
-        """f(t), Hz."""
+    def frequency(self, t: npt.ArrayLike) -> np.ndarray:
+        """``f(t)``, held at the end values outside the profile's times.
+
+        Parameters
+        ----------
+        t : array_like
+            Times, s.
+
+        Returns
+        -------
+        numpy.ndarray
+            Frequencies, Hz.
+        """
         return np.interp(np.asarray(t, dtype=float), self.times_s, self.freqs_hz)
 
     def phase(self, t: np.ndarray) -> np.ndarray:
-        """2 pi times the integral of f from the profile's first time to t, rad (exact)."""
+        """2 pi times the integral of f from the profile's first time to t (exact).
+
+        Parameters
+        ----------
+        t : array_like
+            Times, s.
+
+        Returns
+        -------
+        numpy.ndarray
+            Phases, rad (negative before the first time).
+        """
         t = np.asarray(t, dtype=float)
         t0, tn = self.times_s[0], self.times_s[-1]
         tc = np.clip(t, t0, tn)
@@ -189,7 +308,15 @@ class FrequencyProfile:
 
 @dataclass
 class ProfileSine:
-    """Sine following a frequency profile: ``amplitude sin(2 pi int_0^t f dt)``."""
+    """Sine following a frequency profile: ``amplitude sin(2 pi int_0^t f dt)``.
+
+    Parameters
+    ----------
+    profile : FrequencyProfile
+        The frequency profile; the phase is :meth:`FrequencyProfile.phase`.
+    amplitude : float
+        Peak value (the source's unit, e.g. V).
+    """
 
     profile: FrequencyProfile
     amplitude: float = 1.0

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from tendonvib.signals.metrics import percent_error
 
+__all__ = ["FRF_METRICS", "compute"]
+
 #: Metrics of the Eq. (3) fit to the FRF from ``frf.input`` to ``frf.output``, with units.
 FRF_METRICS = {
     "resonance_hz": "Hz",
@@ -34,8 +36,32 @@ def frf_metrics(run, input_channel: str, output_channel: str) -> dict:
 
 def compute(run, names: list[str], frf: dict, percent: dict, discard_s: float) -> dict:
     """The requested metrics of one run: FRF metrics from ``frf`` = {input, output}; Eq. (1)
-    metrics from ``percent`` = {metric: {estimate, reference}}, the first ``discard_s`` dropped."""
-    out = {}
+    metrics from ``percent`` = {metric: {estimate, reference}}, the first ``discard_s`` dropped.
+
+    Parameters
+    ----------
+    run : Channels
+        The point's run (its ``attrs["daq_rate_hz"]`` is the sampling rate, Hz).
+    names : list of str
+        The metrics wanted: names of :data:`FRF_METRICS` and keys of ``percent``.
+    frf : dict
+        ``{"input": channel, "output": channel}`` of the FRF the Eq. (3) fit is made to.
+    percent : dict
+        Metric name -> ``{"estimate": channel, "reference": channel}`` of an Eq. (1) error.
+    discard_s : float
+        Time dropped from the start before an Eq. (1) error, s.
+
+    Returns
+    -------
+    dict
+        Metric name -> value, in the unit of :data:`FRF_METRICS` (Eq. (1) errors in percent).
+
+    Raises
+    ------
+    IdentificationError
+        The Eq. (3) fit is not credible (the point fails, with the reason).
+    """
+    out: dict[str, float] = {}
     if any(n in FRF_METRICS for n in names):
         out |= frf_metrics(run, frf["input"], frf["output"])
     fs = run.attrs["daq_rate_hz"]

@@ -1,22 +1,30 @@
 """Run a sweep on Dask distributed: a LocalCluster of processes by default, or any cluster.
 
-Each point is submitted to Dask on its own. The FMU files are sent to the workers as bytes
+The points are submitted to Dask in batches (:func:`batches`): a batch is submitted as one
+call that runs its points in turn on one worker (:func:`run_points`), so that what a submission
+costs (scheduling it, sending the sweep and the results, receiving the FMU files) is spread over
+its points; the first batches are the
+largest, the last ones a point each, so that the workers finish together. The results do not
+depend on the batches, bit for bit. The FMU files are sent to the workers as bytes
 (scattered once, broadcast), so remote workers need no shared filesystem; each worker keeps
-them in its own tendonvib cache, by SHA-256. The LocalCluster's scratch space (Dask's
+them in its own tendonvib cache, by SHA-256, checked once a batch. The LocalCluster's
+workers run as plain processes do (``CLUSTER_SETTINGS``: no trimming of every freed block,
+no profiler). The LocalCluster's scratch space (Dask's
 ``dask-scratch-space``) is a temporary folder of its own, removed when the cluster closes, so
 nothing is left in the temp folder, whether the sweep succeeds, fails or is interrupted.
 
 The sweep's folder is locked while the sweep runs (:func:`tendonvib.files.output_lock`): a
-second sweep into it is refused at once. As a point completes, the client writes its result
-to ``DIR/points/<hash>.nc`` (through :func:`tendonvib.files.atomic_output`), named by the hash
+second sweep into it is refused at once. As a batch completes, the client writes each of its
+points' results to ``DIR/points/<hash>.nc`` (through :func:`tendonvib.files.atomic_output`), named by the hash
 of the point's full configuration, of what is measured on it and of the FMUs and Modelica
 sources it runs, and holding that description itself: running the sweep again reuses a point
 file only if the description it holds is this point's, so a changed model, or a file copied
 under another point's name, is never mistaken for a point done (such a file is computed
 again, with one warning). An existing ``DIR/results.nc`` is replaced only with ``force``, and
 only by a complete one. A point that fails (an FMU error, a bad parameter) is recorded with
-its message and does not stop the others; a worker that dies loses no point, because Dask
-runs its points again elsewhere. Ctrl-C stops the sweep and keeps every completed point; the
+its message and does not stop the others, of its batch or not; a worker that dies loses no
+point, because Dask runs its batches again elsewhere. Ctrl-C stops the sweep and keeps every
+point of the batches completed (a batch under way is run again by the next run); the
 LocalCluster's workers ignore SIGINT (only this process handles it) and its logs are
 silenced, so Ctrl-C gives one message. A point whose metric is not finite fails, with the
 reason. The options are bounded (``MAX_TIMEOUT_S``, ``MAX_WORKERS_PER_CPU``; ports 1 to
@@ -49,32 +57,51 @@ from tendonvib.files import atomic_output, check_folder, check_output, lock_path
 from tendonvib.sweeps.metrics import compute
 from tendonvib.sweeps.spec import SweepSpec, load_sweep, point_content, point_hash
 
+__all__ = ["batches", "dask_setup", "failure_message", "fingerprints", "run_point", "run_points", "sweep"]
+
 #: Longest --timeout (timeout_s) to reach a scheduler, s.
 MAX_TIMEOUT_S = 3600.0
 #: Most LocalCluster worker processes per CPU of this machine.
 MAX_WORKERS_PER_CPU = 4
+#: Most points in one batch (one submission to Dask) when the sweep sizes its batches itself (:func:`batches`).
+MAX_POINTS_PER_BATCH = 16
+#: A batch sized by the sweep takes about 1/(this x worker threads) of the points left.
+BATCH_SHARE = 2
+#: The Dask settings of the LocalCluster: glibc's trim threshold not set for the workers, no
+#: statistical profiler sampling their threads every 10 ms, their monitors polling less often.
+CLUSTER_SETTINGS = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
 _ADDRESS = re.compile(rf"(?:{'|'.join(SCHEMES)})://(\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+)(?::(\d+))?")
 #: Longest a worker waits for another worker of its machine to finish writing an FMU file it needs, s.
 RECEIVE_WAIT_S = 120.0
 
 
-def _materialise(config: dict, blobs: dict[str, bytes]) -> dict:
-    """Point FMU components at this process's copies of the FMU files, kept in its own cache by SHA-256."""
+def _materialise(config: dict, blobs: dict[str, bytes], files: dict[str, Path] | None = None) -> dict:
+    """Point FMU components at this process's copies of the FMU files, kept in its own cache by
+    SHA-256. ``files`` (Modelica name -> copy) holds the copies already received (by the points
+    before, in a batch); those received here are added to it."""
     from tendonvib.fmus import cache_dir
 
-    folder = cache_dir().parent / "received"
-    folder.mkdir(parents=True, exist_ok=True)
+    files = {} if files is None else files
     config = json.loads(json.dumps(config))
     for spec in config["components"].values():
         name = spec.get("fmu")
         if name is None:
             continue
-        data = blobs[name]
-        path = folder / f"{hashlib.sha256(data).hexdigest()}-{name.split('.')[-1]}.fmu"
-        _receive(path, data)
+        if name not in files:
+            data = blobs[name]
+            folder = cache_dir().parent / "received"
+            folder.mkdir(parents=True, exist_ok=True)
+            path = folder / f"{hashlib.sha256(data).hexdigest()}-{name.split('.')[-1]}.fmu"
+            _receive(path, data)
+            files[name] = path
         spec.pop("fmu")
-        spec["fmu_file"] = str(path)
+        spec["fmu_file"] = str(files[name])
     return config
 
 
@@ -101,9 +128,64 @@ def _receive(path: Path, data: bytes) -> None:
             time.sleep(0.05)
 
 
-def run_point(config: dict, spec: SweepSpec, blobs: dict[str, bytes], run_file: str | None = None) -> dict:
+def run_points(
+    configs: list[dict], spec: SweepSpec, blobs: dict[str, bytes], run_files: list[str | None] | None = None
+) -> list[dict]:
+    """Simulate a batch of points in turn and compute their metrics (one submission, on a worker):
+    :func:`run_point` for each, the FMU files received once for the batch. A failing point is
+    recorded and the next one goes on; never raises for a bad point.
+
+    Parameters
+    ----------
+    configs : list of dict
+        The points' full system configurations (:meth:`~tendonvib.sweeps.spec.SweepSpec.point_config`).
+    spec : SweepSpec
+        The sweep (its metrics and their channels).
+    blobs : dict
+        Modelica name -> FMU file bytes (:func:`fingerprints`), written to this process's cache.
+    run_files : list of str or None, optional
+        Also write each point's HDF5 run file there (None: none).
+
+    Returns
+    -------
+    list of dict
+        Each point's result (:func:`run_point`), in the order of ``configs``.
+    """
+    files: dict[str, Path] = {}
+    run_files = [None] * len(configs) if run_files is None else run_files
+    return [run_point(c, spec, blobs, f, files) for c, f in zip(configs, run_files, strict=True)]
+
+
+def run_point(
+    config: dict,
+    spec: SweepSpec,
+    blobs: dict[str, bytes],
+    run_file: str | None = None,
+    files: dict[str, Path] | None = None,
+) -> dict:
     """Simulate one point and compute its metrics (runs on a worker). Never raises for a bad
-    point: the error message is returned instead."""
+    point: the error message is returned instead.
+
+    Parameters
+    ----------
+    config : dict
+        The point's full system configuration (:meth:`~tendonvib.sweeps.spec.SweepSpec.point_config`).
+    spec : SweepSpec
+        The sweep (its metrics and their channels).
+    blobs : dict
+        Modelica name -> FMU file bytes (:func:`fingerprints`), written to this process's cache.
+    run_file : str or None, optional
+        Also write the point's HDF5 run file there.
+    files : dict, optional
+        The FMU files this process has received already (:func:`_materialise`), e.g. by the
+        points before in a batch; those received for this point are added to it.
+
+    Returns
+    -------
+    dict
+        ``metrics`` (name -> value, NaN for a failed point), ``error`` (``""``, or the message),
+        ``wall_s`` (s), and for a failed point ``traceback``.
+    """
     from tendonvib.cosim.master import simulate
     from tendonvib.cosim.system import parse_system
 
@@ -113,7 +195,7 @@ def run_point(config: dict, spec: SweepSpec, blobs: dict[str, bytes], run_file: 
         # are caught, and a metric they spoil fails the point, with them as its reason
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            system = parse_system(_materialise(config, blobs))
+            system = parse_system(_materialise(config, blobs, files))
             run = simulate(system, out=run_file, keep=True, force=True)  # a point run again replaces its file
             metrics = compute(run, spec.metrics, spec.frf, spec.percent, spec.discard_s)
             _require_finite(metrics, run, spec, caught)
@@ -157,17 +239,53 @@ def _require_finite(metrics: dict, run, spec: SweepSpec, caught: list) -> None:
 def _write_point(folder: Path, key: str, content: str, point: dict, result: dict, spec: SweepSpec) -> None:
     """Write one point's result to ``folder/<key>.nc``, with the description of the point
     (:func:`~tendonvib.sweeps.spec.point_content`) it was computed for."""
-    import xarray as xr
-
-    data = {m: ((), result["metrics"][m], {"units": spec.units[m]}) for m in spec.metrics}
     attrs = {
         "point": json.dumps(point),
         "content": content,
         "error": result["error"],
         "hash": key,
-        "wall_s": result.get("wall_s", float("nan")),
+        "wall_s": float(result.get("wall_s", float("nan"))),
     }
-    _write_netcdf(xr.Dataset(data, attrs=attrs), folder / f"{key}.nc", force=True)
+    data = point_netcdf({m: (float(result["metrics"][m]), spec.units[m]) for m in spec.metrics}, attrs)
+    with atomic_output(folder / f"{key}.nc", force=True) as tmp:
+        tmp.write_bytes(data)
+
+
+def point_netcdf(metrics: dict[str, tuple[float, str]], attrs: dict[str, str | float]) -> bytes:
+    """A point file's bytes: what xarray writes for ``Dataset({name: ((), value, {"units": unit})},
+    attrs=attrs).to_netcdf(engine="h5netcdf")``, byte for byte (``test_sweeps.py`` checks it),
+    written by h5py directly in a fifth of the time, since the sweep's client writes one for
+    every point while the workers run.
+
+    Parameters
+    ----------
+    metrics : dict
+        Metric name -> (value, unit): float64 scalars, with ``_FillValue`` NaN, as xarray writes them.
+    attrs : dict
+        The file's attributes, in order: strings (UTF-8) or floats (1-element arrays).
+
+    Returns
+    -------
+    bytes
+        The NetCDF-4 file, with h5netcdf's ``_NCProperties``.
+    """
+    import io
+
+    import h5netcdf
+    import h5py
+
+    buffer = io.BytesIO()
+    with h5py.File(buffer, "w", track_order=True) as f:
+        for name, value in attrs.items():
+            f.attrs[name] = np.array([value], dtype=np.float64) if isinstance(value, float) else value
+        for name, (value, unit) in metrics.items():
+            variable = f.create_dataset(name, shape=(), dtype="f8", fillvalue=np.nan, track_order=True)
+            variable.attrs["_FillValue"] = np.array([np.nan])
+            variable.attrs["units"] = unit
+            variable[()] = value
+        made = f"version=2,h5netcdf={h5netcdf.__version__},hdf5={h5py.version.hdf5_version},h5py={h5py.__version__}"
+        f.attrs["_NCProperties"] = np.array(made, dtype=h5py.string_dtype("ascii", len(made)))
+    return buffer.getvalue()
 
 
 def _write_netcdf(ds, path: Path, force: bool) -> None:
@@ -240,7 +358,16 @@ def check_options(workers, scheduler: str | None, timeout_s) -> tuple[int, float
 
 
 def dask_setup(worker) -> None:
-    """Worker preload (the LocalCluster's): ignore SIGINT, which only the client handles."""
+    """Worker preload (the LocalCluster's): ignore SIGINT, which only the client handles.
+
+    Dask calls it by this name in each worker process of a cluster started with this module as
+    its ``preload``.
+
+    Parameters
+    ----------
+    worker : distributed.Worker
+        The worker (not used).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
@@ -254,9 +381,16 @@ def _local_cluster(workers: int, scratch: str):
     scratch space in the folder ``scratch``. SIGINT is blocked while they start (the processes
     inherit the mask; multiprocessing's resource tracker, which would unblock it in the thread
     that spawns them, is started first), a Ctrl-C meanwhile is taken when it is unblocked, and
-    the workers' preload (``dask_setup``) then ignores SIGINT for good."""
+    the workers' preload (``dask_setup``) then ignores SIGINT for good.
+
+    The workers (``CLUSTER_SETTINGS``) allocate memory as this process does: Dask's nanny would
+    set ``MALLOC_TRIM_THRESHOLD_=65536`` for them, which fixes glibc's thresholds so that the
+    NumPy arrays of every point are mapped and unmapped afresh (4x the page faults, 1.3-1.4x
+    the CPU time of a Monte Carlo point). Nor are they profiled every 10 ms: a worker's idle
+    load is halved (from about 3.6 % of a CPU to 1.9 %)."""
     from multiprocessing import resource_tracker
 
+    import dask
     from distributed import LocalCluster
 
     block = hasattr(signal, "pthread_sigmask") and interrupts.in_main_thread()
@@ -265,17 +399,18 @@ def _local_cluster(workers: int, scratch: str):
         resource_tracker.ensure_running()
         signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
-        cluster = LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            # its HTTP server on a free port (no warning if 8787 is taken); its scratch space not in the temp folder
-            scheduler_kwargs={"dashboard_address": ":0", "local_directory": scratch},
-            local_directory=scratch,
-            silence_logs=logging.CRITICAL,  # e.g. a busy worker's heartbeat to the scheduler closed on Ctrl-C
-            preload=[__name__],
-        )
+        with dask.config.set(CLUSTER_SETTINGS):  # read as the scheduler and the nannies start
+            cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                # its HTTP server on a free port (no warning if 8787 is taken); its scratch space not in the temp folder
+                scheduler_kwargs={"dashboard_address": ":0", "local_directory": scratch},
+                local_directory=scratch,
+                silence_logs=logging.CRITICAL,  # e.g. a busy worker's heartbeat to the scheduler closed on Ctrl-C
+                preload=[__name__],
+            )
     except RuntimeError as exc:  # most often: a script without a main guard, which each worker process re-runs
         raise ConfigError(
             f"the sweep's worker processes did not start ({exc}); in a script, call sweep() under "
@@ -337,7 +472,20 @@ def _own_client(scheduler: str | None, workers: int, timeout_s: float):
 def fingerprints(configs: list[dict]) -> tuple[dict[str, bytes], dict[str, str]]:
     """The FMU files the points use (Modelica name -> bytes), and the SHA-256 of every FMU (by name
     or file) and of the Modelica sources each was built from (:func:`point_fingerprints` picks a
-    point's)."""
+    point's).
+
+    Parameters
+    ----------
+    configs : list of dict
+        The points' full system configurations.
+
+    Returns
+    -------
+    blobs : dict
+        Modelica name -> FMU file bytes (built or fetched from the cache).
+    prints : dict
+        SHA-256 (hex) by Modelica name, by ``"<name> sources"`` and by FMU file.
+    """
     from tendonvib.fmus import build_fmu
     from tendonvib.fmus.build import file_sha256, source_hash
 
@@ -390,21 +538,69 @@ def _note_rejected(points_dir: Path, rejected: dict[str, str]) -> None:
     warnings.warn(note, stacklevel=3)
 
 
-def _run_points(client, spec, plan: tuple, blobs, done, out: Path, progress: bool) -> None:
-    """Submit the points still to do and write each result as it completes; ``plan`` =
-    (points, configs, keys, contents, todo)."""
+def batches(todo: list[int], threads: int, points_per_batch: int | None = None) -> list[list[int]]:
+    """The points to do, in batches (each submitted to Dask as one call), in their order.
+
+    With ``points_per_batch`` every batch has that many points (the last one what is left).
+    Without, the batches are sized from the points left (guided self-scheduling): each takes
+    ``1/(BATCH_SHARE x threads)`` of them, from 1 to ``MAX_POINTS_PER_BATCH`` points, so that
+    the first batches spread a submission's overhead over many points and the last ones, of a
+    point or two, let the workers finish together; a sweep of a few points per thread submits
+    its points one by one.
+
+    Parameters
+    ----------
+    todo : list of int
+        Indices of the points to run.
+    threads : int
+        Worker threads of the cluster (at least 1 is assumed).
+    points_per_batch : int, optional
+        Points in every batch.
+
+    Returns
+    -------
+    list of list of int
+        The batches; together, ``todo`` in order.
+
+    Examples
+    --------
+    >>> [len(b) for b in batches(list(range(40)), threads=2)]
+    [10, 8, 6, 4, 3, 3, 2, 1, 1, 1, 1]
+    >>> batches([0, 1, 2, 3, 4], threads=2, points_per_batch=2)
+    [[0, 1], [2, 3], [4]]
+    """
+    out: list[list[int]] = []
+    start, share = 0, BATCH_SHARE * max(1, threads)
+    while start < len(todo):
+        size = points_per_batch or min(MAX_POINTS_PER_BATCH, max(1, -(-(len(todo) - start) // share)))
+        out.append(todo[start : start + size])
+        start += size
+    return out
+
+
+def _worker_threads(client) -> int:
+    """Threads of the workers the client's scheduler has now (at least 1: a cluster whose
+    workers are still to come is sized as one thread)."""
+    return max(1, sum(client.nthreads().values()))
+
+
+def _run_points(client, spec, plan: tuple, blobs, done, out: Path, progress: bool, points_per_batch=None) -> None:
+    """Submit the points still to do in batches (:func:`batches`, one call each) and write each
+    point's result as its batch completes; ``plan`` = (points, configs, keys, contents, todo)."""
     from distributed import as_completed
 
     points, configs, keys, contents, todo = plan
     points_dir = out / "points"
     blob_future = client.scatter(blobs, broadcast=True) if blobs else {}  # Dask cannot scatter nothing
     futures = {}
-    for i in todo:
-        run_file = str(out / "runs" / f"{keys[i]}.h5") if (out / "runs").is_dir() else None
+    for batch in batches(todo, _worker_threads(client), points_per_batch):
+        runs = [str(out / "runs" / f"{keys[i]}.h5") for i in batch] if (out / "runs").is_dir() else None
+        name = hashlib.sha256("\n".join(keys[i] for i in batch).encode()).hexdigest()[:32]  # what the batch computes
         fut = client.submit(
-            run_point, configs[i], spec, blob_future, run_file, key=f"tendonvib-point-{keys[i]}", pure=False, retries=2
-        )
-        futures[fut] = i
+            run_points, [configs[i] for i in batch], spec, blob_future, runs, key=f"tendonvib-points-{name}",
+            pure=False, retries=2,
+        )  # fmt: skip
+        futures[fut] = batch
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -413,14 +609,14 @@ def _run_points(client, spec, plan: tuple, blobs, done, out: Path, progress: boo
     failed = 0
     try:
         for fut in as_completed(futures):
-            i = futures[fut]
-            result = fut.result()
-            _write_point(points_dir, keys[i], contents[i], points[i], result, spec)
-            done[keys[i]] = result
-            failed += bool(result["error"])
+            batch = futures[fut]
+            for i, result in zip(batch, fut.result(), strict=True):
+                _write_point(points_dir, keys[i], contents[i], points[i], result, spec)
+                done[keys[i]] = result
+                failed += bool(result["error"])
             if bar is not None:
                 bar.set_postfix(done=len(done) - failed, failed=failed, remaining=len(points) - len(done))
-                bar.update(1)
+                bar.update(len(batch))
     finally:
         if bar is not None:
             bar.close()
@@ -437,6 +633,7 @@ def sweep(
     client=None,
     max_duration_s: float | None = None,
     force: bool = False,
+    points_per_batch: int | None = None,
 ):
     """Run a sweep; returns an xarray Dataset indexed by the swept parameters.
 
@@ -445,9 +642,8 @@ def sweep(
     spec_or_name : str, path, dict or SweepSpec
         A ready sweep's name (``encoder-mass``, ``table1-rates``), a TOML file or a dict.
     out : path
-        Folder for ``results.nc``, ``points/`` and (with ``save_runs``) ``runs/``; locked while
-        the sweep runs (a second sweep into it is refused). Running the same sweep into the
-        same folder again continues it (the points done are reused).
+        Folder for ``results.nc``, ``points/`` and (with ``save_runs``) ``runs/``, locked while
+        the sweep runs; the same sweep into it again continues it (the points done are reused).
     workers : int
         Worker processes of the LocalCluster (ignored with ``scheduler`` or ``client``).
     scheduler : str, optional
@@ -463,11 +659,27 @@ def sweep(
     max_duration_s : float, optional
         Cap every point's simulated duration, s (smoke tests).
     force : bool
-        Replace an existing ``out/results.nc`` (this sweep's, finished, or another's); it is
-        replaced only when the new one is complete. Without it, an existing one is refused
-        before any point runs.
+        Replace an existing ``out/results.nc`` (this sweep's or another's) once the new one is
+        complete; without it, an existing one is refused before any point runs.
+    points_per_batch : int, optional
+        Points in each batch, run in turn by one worker (default: :func:`batches`); the results
+        are the same, bit for bit, whatever the batches.
+
+    Returns
+    -------
+    xarray.Dataset
+        One variable per metric (with its units) and ``error`` (``""`` or the point's message).
+
+    Raises
+    ------
+    ConfigError
+        A bad option or sweep, checked before anything runs.
+    OutputError
+        ``out`` is locked by another sweep, or its ``results.nc`` exists (without ``force``) or
+        cannot be written.
     """
     workers, timeout_s = check_options(workers, scheduler, timeout_s)
+    batch = None if points_per_batch is None else integer("points_per_batch", points_per_batch, minimum=1)
     out = check_folder(out)
     expected: dict[str, str] = {}
     try:
@@ -485,9 +697,8 @@ def sweep(
             _note_rejected(out / "points", rejected)
             todo = [i for i, k in enumerate(keys) if k not in done]
             if todo:
-                cluster_options = (scheduler, workers, timeout_s)
-                plan = (points, configs, keys, contents, todo)
-                _run_todo(client, cluster_options, spec, plan, blobs, done, out, progress=progress, save_runs=save_runs)
+                _run_todo(client, (scheduler, workers, timeout_s), spec, (points, configs, keys, contents, todo), blobs,
+                          done, out, progress=progress, save_runs=save_runs, points_per_batch=batch)  # fmt: skip
             return _assemble(spec, points, keys, done, out, force)
     except KeyboardInterrupt:
         raise KeyboardInterrupt(kept_message(out, expected)) from None
@@ -509,17 +720,19 @@ def _lock_target(out: Path) -> Path:
     return real_path
 
 
-def _run_todo(client, cluster_options: tuple, spec, plan: tuple, blobs, done, out, *, progress, save_runs) -> None:
+def _run_todo(
+    client, cluster_options: tuple, spec, plan: tuple, blobs, done, out, *, progress, save_runs, points_per_batch=None
+) -> None:
     """Run the points still to do on ``client``, or on a client of its own (closed after);
     ``cluster_options`` = (scheduler, workers, timeout_s), ``plan`` = (points, configs, keys,
-    contents, todo)."""
+    contents, todo), in batches of ``points_per_batch`` (None: :func:`batches` sizes them)."""
     with contextlib.ExitStack() as stack:
         if client is None:
             client = stack.enter_context(_own_client(*cluster_options))
         (out / "points").mkdir(parents=True, exist_ok=True)
         if save_runs:
             (out / "runs").mkdir(exist_ok=True)
-        _run_points(client, spec, plan, blobs, done, out, progress)
+        _run_points(client, spec, plan, blobs, done, out, progress, points_per_batch)
 
 
 def kept_message(out: Path, expected: dict[str, str]) -> str:
@@ -542,7 +755,18 @@ def kept_message(out: Path, expected: dict[str, str]) -> str:
 
 def failure_message(ds) -> str:
     """One line saying how many points of a sweep's result failed, or "" when none did (the
-    CLI's exit status 1). The failed points' messages are in ``ds["error"]``."""
+    CLI's exit status 1). The failed points' messages are in ``ds["error"]``.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A sweep's result (:func:`sweep`).
+
+    Returns
+    -------
+    str
+        The line, with the first failed point's message (at most 200 characters).
+    """
     errors = [str(e) for e in np.ravel(ds["error"].values)]
     failed = [e for e in errors if e]
     if not failed:

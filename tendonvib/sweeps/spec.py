@@ -66,6 +66,8 @@ from tendonvib.cosim.system import (
 from tendonvib.errors import ConfigError
 from tendonvib.sweeps.metrics import FRF_METRICS
 
+__all__ = ["Parameter", "SweepSpec", "load_sweep", "point_content", "point_hash", "ready_sweeps"]
+
 KEYS = (
     "name", "base", "duration_s", "overrides", "seed", "metrics", "frf", "percent_error", "discard_s", "design",
     "parameters",
@@ -80,8 +82,19 @@ MAX_POINTS = 100_000
 
 @dataclass
 class Parameter:
-    """A swept setting: ``path`` (dotted), its ``values``, and the value at which the component it
-    names is removed (``remove_at``, or None)."""
+    """A swept setting.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name: the results' dimension.
+    path : str
+        The system setting, dotted as for ``--set`` (``components.slide.parameters.m_slide``).
+    values : list
+        Its values (numbers, strings or booleans, of one kind), in the setting's unit.
+    remove_at : float or None, optional
+        The value at which the component ``path`` names is removed, or None.
+    """
 
     name: str
     path: str
@@ -91,6 +104,31 @@ class Parameter:
 
 @dataclass
 class SweepSpec:
+    """A checked sweep (made by :func:`load_sweep`).
+
+    Parameters
+    ----------
+    name : str
+        The sweep's name.
+    base_config : dict
+        The base system's configuration, with the sweep's ``overrides`` and ``duration_s``
+        applied.
+    parameters : list of Parameter
+        The swept settings.
+    metrics : list of str
+        The metrics computed at each point (:func:`tendonvib.sweeps.metrics.compute`).
+    frf : dict, optional
+        ``{"input": channel, "output": channel}`` of the Eq. (3) fit.
+    percent : dict, optional
+        Eq. (1) metric -> ``{"estimate": channel, "reference": channel}``.
+    discard_s : float, optional
+        Time dropped at the start before an Eq. (1) metric, s (paper: 3).
+    config : dict, optional
+        The sweep file's content as read.
+    design : str, optional
+        ``"grid"`` (the cartesian product of the values) or ``"zip"`` (the i-th values together).
+    """
+
     name: str
     base_config: dict
     parameters: list[Parameter]
@@ -114,7 +152,19 @@ class SweepSpec:
         return [dict(zip(names, combo, strict=True)) for combo in combos]
 
     def point_config(self, point: dict) -> dict:
-        """The full system config of one point."""
+        """The full system config of one point.
+
+        Parameters
+        ----------
+        point : dict
+            Parameter name -> value (one of :meth:`points`).
+
+        Returns
+        -------
+        dict
+            A copy of :attr:`base_config` with the point's values set (or its components
+            removed, at ``remove_at``).
+        """
         config = copy.deepcopy(self.base_config)
         for p in self.parameters:
             if p.remove_at is not None and point[p.name] == p.remove_at:
@@ -206,7 +256,7 @@ def _value_kind(value) -> str:
 def _one_kind(where: str, values: list) -> None:
     """Refuse values a results coordinate cannot hold: a table, a list or a date, or a mix of
     numbers, strings and booleans."""
-    first = {}
+    first: dict[str, object] = {}
     for v in values:
         first.setdefault(_value_kind(v), v)
     other = [k for k in first if k not in ("number", "string", "boolean")]
@@ -277,7 +327,23 @@ def _read(name_or_path) -> tuple[dict, Path | None]:
 
 
 def load_sweep(name_or_path: str | Path | dict) -> SweepSpec:
-    """Parse and check a sweep (TOML file, ready sweep name or dict). Nothing runs."""
+    """Parse and check a sweep (TOML file, ready sweep name or dict). Nothing runs.
+
+    Parameters
+    ----------
+    name_or_path : str or Path or dict
+        A sweep TOML file, the name of a ready sweep (:func:`ready_sweeps`), or its content.
+
+    Returns
+    -------
+    SweepSpec
+        The sweep.
+
+    Raises
+    ------
+    ConfigError
+        Anything the module docstring lists as checked is wrong.
+    """
     raw, folder = _read(name_or_path)
     table("sweep", raw, KEYS)
     if "base" not in raw:
@@ -347,7 +413,8 @@ def _check_names(params: list[Parameter], metrics: list[str], percent: dict) -> 
     for i, m in enumerate(metrics):
         if m in metrics[:i]:
             raise ConfigError(f"metric {m!r} is listed twice in metrics; list each metric once")
-    names, paths = {}, {}
+    names: dict[str, int] = {}
+    paths: dict[tuple, int] = {}
     for i, p in enumerate(params):
         _storable(f"parameter {i} name", p.name)
         if p.name in names:
@@ -397,12 +464,12 @@ def _check(spec: SweepSpec) -> None:
         config = spec.point_config(point)
         system = parse_system(config)
         durations.append(system.duration_s)
-        p = plan(system)
+        point_plan = plan(system)
         needed = [spec.frf[r] for r in ("input", "output") if any(m in FRF_METRICS for m in spec.metrics)]
         needed += [spec.percent[m][k] for m in spec.metrics if m in spec.percent for k in ("estimate", "reference")]
-        known = [c for c in p.record_units if c != "time_s"]
+        known = [c for c in point_plan.record_units if c != "time_s"]
         for channel in needed:
-            if channel not in p.record_units:
+            if channel not in point_plan.record_units:
                 raise ConfigError(
                     f"sweep channel {channel!r} is not recorded by the point's system{suggestion(channel, known)} "
                     f"(channels: {', '.join(known)})"
@@ -430,7 +497,23 @@ def point_content(config: dict, spec: SweepSpec, fingerprints: dict[str, str]) -
     """What one point's result depends on, as canonical JSON: its full system configuration,
     what is measured on it (metrics, FRF channels, Eq. (1) metrics, ``discard_s`` in s) and the
     SHA-256 of the FMUs and model sources it runs. Its point file stores this text, and the file
-    is named by its hash (:func:`point_hash`)."""
+    is named by its hash (:func:`point_hash`).
+
+    Parameters
+    ----------
+    config : dict
+        The point's full system configuration (:meth:`SweepSpec.point_config`).
+    spec : SweepSpec
+        The sweep.
+    fingerprints : dict
+        SHA-256 (hex) of each FMU the point runs, by Modelica name or file, and of its Modelica
+        sources, as ``"<name> sources"``.
+
+    Returns
+    -------
+    str
+        Canonical JSON (sorted keys).
+    """
     measured = {"metrics": spec.metrics, "frf": spec.frf, "percent": spec.percent, "discard_s": spec.discard_s}
     return json.dumps(
         {"config": config, "measured": measured, "fingerprints": fingerprints}, sort_keys=True, default=str
@@ -438,5 +521,21 @@ def point_content(config: dict, spec: SweepSpec, fingerprints: dict[str, str]) -
 
 
 def point_hash(content: str) -> str:
-    """The key of a point (24 hex digits of the SHA-256 of its :func:`point_content`)."""
+    """The key of a point (24 hex digits of the SHA-256 of its :func:`point_content`).
+
+    Parameters
+    ----------
+    content : str
+        The point's :func:`point_content`.
+
+    Returns
+    -------
+    str
+        24 hex digits.
+
+    Examples
+    --------
+    >>> point_hash("{}")
+    '44136fa355b3678a1146ad16'
+    """
     return hashlib.sha256(content.encode()).hexdigest()[:24]

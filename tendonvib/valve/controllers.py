@@ -43,6 +43,8 @@ from tendonvib.errors import ConfigError
 from tendonvib.valve.model import ActuatorModel
 from tendonvib.valve.trajectory import Transition, nominal_transition
 
+__all__ = ["REST_M", "Schedule", "Levels", "OpenLoopSequence", "DecouplingController"]
+
 #: The estimate within this of the target stop, slower than 5 cm/s, rests on it (m): two steps of
 #: the ADC's 1.22 um, so the holding current does not pull in the last micrometres of a landing.
 REST_M = 2.5e-6
@@ -51,7 +53,23 @@ REST_M = 2.5e-6
 @dataclass(frozen=True)
 class Schedule:
     """The cycle: held closed until ``first_release_s``; each ``period_s`` an opening release,
-    and ``open_s`` after it a closing release (s)."""
+    and ``open_s`` after it a closing release.
+
+    Parameters
+    ----------
+    period_s : float
+        Length of a cycle, s.
+    first_release_s : float
+        Time of the first opening release, s.
+    open_s : float
+        Time from an opening release to the closing release, s (shorter than ``period_s``).
+
+    Raises
+    ------
+    ConfigError
+        A value that is not a positive time (``first_release_s``: not negative), or ``open_s`` not
+        shorter than ``period_s``.
+    """
 
     period_s: float = 0.02
     first_release_s: float = 0.005
@@ -66,12 +84,47 @@ class Schedule:
 
     @classmethod
     def from_options(cls, options: dict | None) -> Schedule:
+        """The schedule of a block's ``schedule`` option.
+
+        Parameters
+        ----------
+        options : dict or None
+            ``period_s``, ``first_release_s``, ``open_s`` (s); None or missing: the defaults.
+
+        Returns
+        -------
+        Schedule
+
+        Raises
+        ------
+        ConfigError
+            An unknown option, or a value the class refuses.
+        """
         options = dict(options or {})
         reject_unknown("valve schedule", options, ("period_s", "first_release_s", "open_s"))
         return cls(**options)
 
     def phase(self, t):
-        """(cycle index, time since the cycle's opening release, s; negative before the first)."""
+        """Where times fall in the cycle.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time, s.
+
+        Returns
+        -------
+        k : numpy.ndarray
+            Cycle index (negative before the first release).
+        tau : numpy.ndarray
+            Time since the cycle's opening release, s; before the first, the (negative) time to it.
+
+        Examples
+        --------
+        >>> k, tau = Schedule().phase([0.0, 0.026])
+        >>> k.tolist(), [round(x, 9) for x in tau.tolist()]
+        ([-1.0, 1.0], [-0.005, 0.001])
+        """
         t = np.asarray(t, dtype=float) - self.first_release_s
         k = np.floor(t / self.period_s)
         return k, np.where(t < 0, t, t - k * self.period_s)
@@ -80,7 +133,19 @@ class Schedule:
 @dataclass(frozen=True)
 class Levels:
     """One transition of the open-loop sequence: the catching coil's ``catch_A`` from ``delay_s``
-    after the release for ``catch_s``, then its ``hold_A`` until the next release (A, s)."""
+    after the release for ``catch_s``, then its ``hold_A`` until the next release.
+
+    Parameters
+    ----------
+    delay_s : float
+        Delay of the catch current after the release, s.
+    catch_A : float
+        Catch current, A.
+    catch_s : float
+        Length of the catch current, s.
+    hold_A : float
+        Holding current after the catch, A.
+    """
 
     delay_s: float
     catch_A: float
@@ -89,6 +154,24 @@ class Levels:
 
     @classmethod
     def from_options(cls, name: str, options) -> Levels:
+        """The levels of one of the block's options.
+
+        Parameters
+        ----------
+        name : str
+            The option's name (``"opening"``, ``"closing"``), for the messages.
+        options : dict
+            ``delay_s``, ``catch_A``, ``catch_s``, ``hold_A`` (s, A), none negative.
+
+        Returns
+        -------
+        Levels
+
+        Raises
+        ------
+        ConfigError
+            Not a table, an unknown or missing key, or a negative value.
+        """
         if not isinstance(options, dict):
             raise ConfigError(f"valve_open_loop {name}: a table with delay_s, catch_A, catch_s, hold_A")
         reject_unknown(f"valve_open_loop {name}", options, ("delay_s", "catch_A", "catch_s", "hold_A"))
@@ -99,7 +182,24 @@ class Levels:
         return cls(**values)
 
     def current(self, tau):
-        """The catching coil's current at ``tau`` s after the release (A)."""
+        """The catching coil's current after the release.
+
+        Parameters
+        ----------
+        tau : float or numpy.ndarray
+            Time since the release, s.
+
+        Returns
+        -------
+        numpy.ndarray
+            Current, A: 0 before ``delay_s``, then ``catch_A`` for ``catch_s``, then ``hold_A``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> Levels(2e-3, 8.0, 6e-3, 4.0).current(np.array([1e-3, 3e-3, 9e-3])).tolist()
+        [0.0, 8.0, 4.0]
+        """
         return np.where(tau < self.delay_s, 0.0, np.where(tau < self.delay_s + self.catch_s, self.catch_A, self.hold_A))
 
 
@@ -108,6 +208,8 @@ class OpenLoopSequence(Block):
 
     Parameters
     ----------
+    fs_hz : float
+        DAQ rate, Hz (the block contract's; the sequence does not use it).
     opening, closing : dict
         :class:`Levels` of the opening transition (the opening coil catches) and of the closing
         one (the closing coil catches and then holds the valve closed).
@@ -125,7 +227,18 @@ class OpenLoopSequence(Block):
         self.gain = real("valve_open_loop G_i_A_per_V", G_i_A_per_V, positive=True, unit="A/V")
 
     def currents(self, t):
-        """(closing, opening) coil currents commanded at ``t`` (A)."""
+        """The coil currents the sequence commands.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time, s.
+
+        Returns
+        -------
+        closing, opening : numpy.ndarray
+            The closing and the opening coil's current commands, A.
+        """
         k, tau = self.schedule.phase(t)
         open_s = self.schedule.open_s
         opening = np.where((tau >= 0) & (tau < open_s), self.opening.current(tau), 0.0)
@@ -135,6 +248,20 @@ class OpenLoopSequence(Block):
         return closing, opening
 
     def process(self, t, inputs):
+        """The amplifiers' command voltages (:meth:`tendonvib.cosim.blocks.Block.process`).
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            DAQ instants, s.
+        inputs : dict
+            Unused: the sequence has no inputs.
+
+        Returns
+        -------
+        dict
+            ``u_c``, ``u_o``: the closing and the opening coil's commands, V.
+        """
         i_c, i_o = self.currents(t)
         return {"u_c": i_c / self.gain, "u_o": i_o / self.gain}
 
@@ -147,6 +274,8 @@ class DecouplingController(Controller):
 
     Parameters
     ----------
+    fs_hz : float
+        DAQ rate, Hz: the observer's and the law's step is ``1 / fs_hz``.
     sensitivity_V_per_m : float
         The position sensor's sensitivity (1000 V/m: 1 V/mm).
     current_sensitivity_V_per_A : float
@@ -182,7 +311,12 @@ class DecouplingController(Controller):
         swung back up (:meth:`_pump`), s.
     model : dict
         Overrides of the nominal :class:`~tendonvib.valve.model.ActuatorModel` parameters (the
-        ready system gives the mean gas force, 10 N).
+        ready system gives the mean gas force, ``F_gas0`` = 5 N).
+
+    Raises
+    ------
+    ConfigError
+        An option out of its range, an unknown model parameter or schedule option.
     """
 
     inputs = {"x": "V", "i_c": "V", "i_o": "V"}
@@ -241,6 +375,19 @@ class DecouplingController(Controller):
         self.current = np.array([self.hold, 0.0])  # measured (closing, opening) currents, A
 
     def command(self, t):
+        """The DAC's commands over the coming periods (:meth:`tendonvib.cosim.blocks.Controller.command`):
+        the current commands the last :meth:`process` decided, held.
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            DAQ instants the periods start at, s.
+
+        Returns
+        -------
+        dict
+            ``u_c``, ``u_o``: the closing and the opening coil's commands, V (``G_i`` A/V).
+        """
         i_c, i_o = self.cmd
         n = len(t)
         return {"u_c": np.full(n, i_c / self.model.G_i), "u_o": np.full(n, i_o / self.model.G_i)}
@@ -280,14 +427,44 @@ class DecouplingController(Controller):
         return (0.0, command) if side > 0 else (command, 0.0)
 
     def plan(self, side: int) -> Transition:
-        """The nominal transition towards ``side`` (:mod:`tendonvib.valve.trajectory`)."""
+        """The nominal transition towards a stop (:func:`~tendonvib.valve.trajectory.nominal_transition`
+        with the controller's model, ``touch_mps``, ``margin_N``, ``max_A``, ``hold_A`` and
+        ``plan_share``).
+
+        Parameters
+        ----------
+        side : int
+            The target stop: +1 the opening magnet, -1 the seat.
+
+        Returns
+        -------
+        Transition
+        """
         return nominal_transition(self.model, side, self.touch, self.margin, self.max, self.hold, self.share)
 
     def reference(self, side: int, s: float) -> tuple[float, float, float, float]:
-        """(reference speed towards the stop m/s, its derivative in the distance 1/s, the plan's
-        flux Wb) at the distance ``s`` (m) from the stop: the plan's speed, and within the last
+        """The reference at a distance from the stop: the plan's speed, and within the last
         ``approach_s x`` speed the approach ``touch_mps + s / approach_s`` (an exponential
-        approach at ``touch_mps``), whichever is lower."""
+        approach at ``touch_mps``), whichever is lower.
+
+        Parameters
+        ----------
+        side : int
+            The target stop: +1 the opening magnet, -1 the seat.
+        s : float
+            Distance from the stop, m.
+
+        Returns
+        -------
+        speed : float
+            Reference speed towards the stop, m/s.
+        speed_slope : float
+            Its derivative in the distance, 1/s.
+        flux : float
+            The plan's flux linkage, Wb.
+        flux_slope : float
+            Its derivative in the distance, Wb/m.
+        """
         w, dw, lam, dlam = self.plan(side).at_distance(s)
         w_end = self.touch + s / self.approach
         return (w_end, 1.0 / self.approach, lam, dlam) if w_end < w else (w, dw, lam, dlam)
@@ -342,6 +519,22 @@ class DecouplingController(Controller):
         return (current, 0.0) if side > 0 else (0.0, current)
 
     def process(self, t, inputs):
+        """Observe the periods' measurements and decide the next commands
+        (:meth:`tendonvib.cosim.blocks.Controller.process`), sample by sample.
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            DAQ instants, s.
+        inputs : dict
+            ``x`` (the position sensor, V), ``i_c`` and ``i_o`` (the current sensors, V), at ``t``.
+
+        Returns
+        -------
+        dict
+            ``x_est_m`` (m), ``v_est_mps`` (m/s): the observer's lift and velocity; ``force_N``: the
+            magnet force the landing law asks for (N; 0 outside the landing zone).
+        """
         x_m = np.asarray(inputs["x"], dtype=float) / self.sensitivity
         currents = np.column_stack([inputs["i_c"], inputs["i_o"]]) / self.current_sensitivity
         out = {"x_est_m": np.zeros(len(t)), "v_est_mps": np.zeros(len(t)), "force_N": np.zeros(len(t))}
@@ -358,6 +551,8 @@ class DecouplingController(Controller):
         return out
 
     def state(self):
+        """Internal state as named arrays (:meth:`tendonvib.cosim.blocks.Block.state`): the
+        observer's estimate, the commands, the asked force, the measured currents and the flags."""
         return {
             "est": self.est.copy(),
             "cmd": self.cmd.copy(),
@@ -369,6 +564,13 @@ class DecouplingController(Controller):
         }
 
     def set_state(self, state):
+        """Restore what :meth:`state` returned.
+
+        Parameters
+        ----------
+        state : dict
+            Named arrays, as :meth:`state` gives them.
+        """
         self.est = np.array(state["est"], dtype=float)
         self.cmd = np.array(state["cmd"], dtype=float)
         self.force = np.array(state["force"], dtype=float)

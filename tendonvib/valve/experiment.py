@@ -22,6 +22,19 @@ from tendonvib.files import atomic_outputs
 from tendonvib.valve.cycles import SCHEDULE
 from tendonvib.valve.impacts import BAND, FIT_SAMPLES, SOFT, fit_error_bound, landings, statistics
 
+__all__ = [
+    "SYSTEMS",
+    "FRAGMENT",
+    "CHOICES",
+    "summary",
+    "comparison",
+    "run_controllers",
+    "fit_settings",
+    "histogram",
+    "run_experiment",
+    "main",
+]
+
 SYSTEMS = {"open-loop": "emva-open-loop", "decoupling": "emva-decoupling"}
 
 #: What the bench study of the EMVA (its section VI) reports, and nothing else.
@@ -47,7 +60,26 @@ def _transitions(run) -> int:
 
 
 def summary(run) -> dict:
-    """Every landing's velocities and the statistics of the exact and the fitted ones."""
+    """Every landing's velocities and the statistics of the exact and the fitted ones.
+
+    Parameters
+    ----------
+    run : Channels
+        A valve run (:func:`~tendonvib.valve.impacts.landings`).
+
+    Returns
+    -------
+    dict
+        ``transitions`` (releases in the run), ``landings``, per landing ``time_s`` (s), ``side``,
+        ``exact_mps`` and ``fitted_mps`` (m/s); the :class:`~tendonvib.valve.impacts.Statistics`
+        of the ``exact`` and the ``fitted`` ones (as dicts), ``fit_minus_exact_max_mps`` (m/s), and
+        the exact statistics per stop, ``seat`` and ``opening_magnet`` (None without landings there).
+
+    Raises
+    ------
+    RecordingError
+        Not a valve run, or no landing in it.
+    """
     found = landings(run)
     exact, fitted = found["exact_mps"], found["fitted_mps"]
     return {
@@ -66,7 +98,19 @@ def summary(run) -> dict:
 
 
 def comparison(results: dict) -> list[dict]:
-    """The model's figures beside the fragment's, with the difference."""
+    """The model's figures beside the fragment's (:data:`FRAGMENT`), with the difference.
+
+    Parameters
+    ----------
+    results : dict
+        Controller (``"open-loop"``, ``"decoupling"``) -> :func:`summary`.
+
+    Returns
+    -------
+    list of dict
+        Per figure: ``controller``, ``quantity``, ``fragment``, ``model`` (the exact velocities'
+        figure) and ``difference`` (model minus fragment), in the quantity's unit.
+    """
     rows = []
     ol, dc = results["open-loop"]["exact"], results["decoupling"]["exact"]
     for controller, quantity, fragment, model in (
@@ -89,8 +133,18 @@ def comparison(results: dict) -> list[dict]:
 
 
 def run_controllers(n_cycles: int | None = None) -> dict:
-    """Both ready systems, in memory (no run files), over their first ``n_cycles`` cycles (all
-    of them when None): controller -> :func:`summary`."""
+    """Run both ready systems in memory (no run files).
+
+    Parameters
+    ----------
+    n_cycles : int or None
+        Cycles to run of each (None: all of them, :data:`~tendonvib.valve.cycles.CYCLES`).
+
+    Returns
+    -------
+    dict
+        Controller (``"open-loop"``, ``"decoupling"``) -> :func:`summary`.
+    """
     from tendonvib.cosim.master import simulate
     from tendonvib.cosim.system import load_system
 
@@ -111,7 +165,16 @@ def fit_settings() -> dict:
 
 
 def histogram(results: dict, path: Path) -> None:
-    """Histograms of the exact impact velocities of both controllers, with the fragment's bands."""
+    """Histograms of the exact impact velocities of both controllers, with the fragment's bands
+    (matplotlib, the ``plot`` extra).
+
+    Parameters
+    ----------
+    results : dict
+        Controller -> :func:`summary`.
+    path : pathlib.Path
+        The PNG file to write.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -121,7 +184,7 @@ def histogram(results: dict, path: Path) -> None:
     top = max(max(r["exact_mps"], default=0.0) for r in results.values())
     bins = np.linspace(0.0, max(top, 1.0) * 1.05, 41)
     for name, r in results.items():
-        ax.hist(r["exact_mps"], bins=bins, alpha=0.6, label=f"{name} ({r['landings']} landings)")
+        ax.hist(r["exact_mps"], bins=bins, alpha=0.6, label=f"{name} ({r['landings']} landings)")  # type: ignore[arg-type]
     ax.axvspan(*BAND, color="0.9", zorder=0, label="0.2-0.8 m/s")
     ax.axvline(SOFT, color="k", ls="--", lw=1, label="0.1 m/s")
     ax.set_xlabel("impact velocity (m/s), exact, from the state events")
@@ -133,8 +196,29 @@ def histogram(results: dict, path: Path) -> None:
 
 
 def run_experiment(out: Path | str, force: bool = False, duration_s: float | None = None) -> dict:
-    """Run both ready systems into ``out`` and write ``emva.json`` and ``emva_histogram.png``;
-    returns the JSON's content. ``duration_s`` shortens the runs (a quick look; the tests)."""
+    """Run both ready systems into ``out`` and write ``emva.json`` and ``emva_histogram.png``.
+
+    Parameters
+    ----------
+    out : path-like
+        Folder for the run files, ``emva.json`` and the histogram (made if missing).
+    force : bool
+        Replace earlier results there.
+    duration_s : float or None
+        Shorter runs, s (a quick look; the tests); None: the systems' own duration.
+
+    Returns
+    -------
+    dict
+        The JSON's content: ``systems``, ``fit`` (:func:`fit_settings`), ``controllers``
+        (:func:`summary` each), ``fragment``, ``comparison`` (:func:`comparison`) and
+        ``modelling_choices``.
+
+    Raises
+    ------
+    OutputError
+        An output exists and ``force`` is false, or cannot be written.
+    """
     from tendonvib.cosim.master import simulate
     from tendonvib.cosim.system import load_system
 
@@ -159,6 +243,18 @@ def run_experiment(out: Path | str, force: bool = False, duration_s: float | Non
 
 
 def main(argv=None) -> int:  # pragma: no cover - the command line of the experiment
+    """``python -m tendonvib.valve.experiment``: :func:`run_experiment`, then the comparison printed.
+
+    Parameters
+    ----------
+    argv : list of str or None
+        The arguments (``--out DIR``, ``--force``, ``--duration S``); None: ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     parser = argparse.ArgumentParser(prog="python -m tendonvib.valve.experiment", description=__doc__.split("\n")[0])
     parser.add_argument("--out", required=True, help="folder for the run files, emva.json and the histogram")
     parser.add_argument("--force", action="store_true", help="replace earlier results there")

@@ -30,15 +30,32 @@ import numpy as np
 from tendonvib.errors import ConfigError
 from tendonvib.valve.model import ActuatorModel
 
+__all__ = ["DT", "Transition", "end_flux", "nominal_transition"]
+
 DT = 2e-6  # s, the planner's integration step (see the module)
 HORIZON = 8e-3  # s, longest transition the planner integrates
 
 
 @dataclass(frozen=True)
 class Transition:
-    """A nominal transition towards one stop, sampled at the planner's steps: time since the
-    release (s), distance to the target stop (m), speed towards it (m/s), the catching coil's flux
-    linkage (Wb) and its magnet force (N); ``t_on`` (s), when the full voltage starts."""
+    """A nominal transition towards one stop, sampled at the planner's steps (:data:`DT`), from
+    when the valve starts moving towards the stop.
+
+    Parameters
+    ----------
+    t_s : numpy.ndarray
+        Time since the release, s.
+    distance_m : numpy.ndarray
+        Distance to the target stop, m.
+    speed_mps : numpy.ndarray
+        Speed towards the stop, m/s.
+    flux_Wb : numpy.ndarray
+        The catching coil's flux linkage, Wb.
+    force_N : numpy.ndarray
+        The catching magnet's force, N.
+    t_on_s : float
+        When the full voltage starts, s after the release.
+    """
 
     t_s: np.ndarray
     distance_m: np.ndarray
@@ -48,9 +65,25 @@ class Transition:
     t_on_s: float
 
     def at_distance(self, s: float) -> tuple[float, float, float, float]:
-        """(speed m/s, d speed / d distance 1/s, flux Wb, d flux / d distance Wb/m) of the plan at
-        distance ``s`` (m) from the stop, on its approach (the distance decreases monotonically
-        after the last turn)."""
+        """The plan at a distance from the stop, on its approach (the distance decreases
+        monotonically after the last turn), interpolated linearly between the planner's steps.
+
+        Parameters
+        ----------
+        s : float
+            Distance from the target stop, m.
+
+        Returns
+        -------
+        speed : float
+            Speed towards the stop, m/s.
+        speed_slope : float
+            d speed / d distance, 1/s.
+        flux : float
+            The catching coil's flux linkage, Wb.
+        flux_slope : float
+            d flux / d distance, Wb/m.
+        """
         d, w, lam = self.distance_m, self.speed_mps, self.flux_Wb
         j = int(np.clip(np.searchsorted(-d, -s), 1, len(d) - 1))  # d[j-1] >= s > d[j]
         span = d[j - 1] - d[j]
@@ -66,8 +99,35 @@ class Transition:
 
 
 def end_flux(md: ActuatorModel, side: int, margin_N: float, i_max: float) -> float:
-    """The catching coil's flux linkage (Wb) whose force at the stop's residual gap balances the
-    springs and the model's gas force there, plus ``margin_N``."""
+    """The catching coil's flux linkage whose force at the stop's residual gap balances the
+    springs and the model's gas force there, plus ``margin_N``.
+
+    Parameters
+    ----------
+    md : ActuatorModel
+        The nominal model.
+    side : int
+        The target stop: +1 the opening magnet, -1 the seat.
+    margin_N : float
+        Force beyond the springs and the gas force at the stop, N.
+    i_max : float
+        Largest current, A (the bound of :meth:`ActuatorModel.current_for`).
+
+    Returns
+    -------
+    float
+        Flux linkage, Wb.
+
+    Raises
+    ------
+    ConfigError
+        The force to hold reaches the magnet's saturated force (:meth:`ActuatorModel.max_force`).
+
+    Examples
+    --------
+    >>> round(end_flux(ActuatorModel(), +1, 10.0, 20.0), 4)  # 410 N at the pole face
+    0.1034
+    """
     x_stop = md.x_stroke if side > 0 else 0.0
     need = -side * float(md.passive_force(x_stop, 0.0)) + margin_N
     if need >= md.max_force():
@@ -137,9 +197,36 @@ def _simulate(md: ActuatorModel, side: int, t_on: float, lam_end: float, i_max: 
 def nominal_transition(
     md: ActuatorModel, side: int, touch_mps: float, margin_N: float, i_max: float, i_hold: float, share: float
 ) -> Transition:
-    """The planned transition towards ``side`` (+1 the opening magnet, -1 the seat) landing at
-    ``touch_mps`` (m/s) on the nominal model ``md``: bisection of ``t_on`` over 0-4 ms (16
-    halvings, 61 ns). Refused if even ``t_on`` = 0 does not land."""
+    """The planned transition (see the module) towards ``side`` landing at ``touch_mps`` on the
+    nominal model: bisection of ``t_on`` over 0-4 ms (16 halvings, 61 ns). Cached (16 plans).
+
+    Parameters
+    ----------
+    md : ActuatorModel
+        The nominal model.
+    side : int
+        The target stop: +1 the opening magnet, -1 the seat.
+    touch_mps : float
+        Landing speed the plan aims at, m/s.
+    margin_N : float
+        Force the end flux holds beyond the springs and the gas force at the stop, N (:func:`end_flux`).
+    i_max : float
+        The catching coil's current command during the full-voltage part, A.
+    i_hold : float
+        The releasing coil's current at the release, A.
+    share : float
+        Share of the supply voltage the plan may use (the rest is the feedback's).
+
+    Returns
+    -------
+    Transition
+
+    Raises
+    ------
+    ConfigError
+        Even ``t_on`` = 0 does not land at ``touch_mps`` (the supply is too low for the coil), or
+        the end flux is beyond saturation (:func:`end_flux`).
+    """
     lam_end = end_flux(md, side, margin_N, i_max)
     rows, landed = _simulate(md, side, 0.0, lam_end, i_max, i_hold, share)
     if not landed or rows[-1, 2] < touch_mps:

@@ -41,6 +41,27 @@ import numpy as np
 
 from tendonvib.errors import ConfigError
 
+__all__ = [
+    "HOLD_A",
+    "CATCH_S",
+    "DELAYS_S",
+    "CURRENTS_A",
+    "TRIAL_CYCLES",
+    "TUNING_SEED",
+    "OBSERVER_RAD_S",
+    "APPROACH_S",
+    "TOUCH_MPS",
+    "DECOUPLING_CYCLES",
+    "DECOUPLING_FIXED",
+    "levels",
+    "trial",
+    "choose",
+    "tune",
+    "decoupling_trial",
+    "choose_decoupling",
+    "tune_decoupling",
+]
+
 HOLD_A = 4.0
 CATCH_S = 6e-3
 DELAYS_S = (0.0, 5e-4, 1e-3, 1.5e-3, 2e-3)
@@ -62,13 +83,49 @@ DECOUPLING_FIXED = {
 
 
 def levels(delay_s: float, catch_A: float) -> dict:
-    """One transition's levels with the fixed hold current and catch length."""
+    """One transition's levels with the fixed hold current and catch length.
+
+    Parameters
+    ----------
+    delay_s : float
+        Delay of the catch current after the release, s.
+    catch_A : float
+        Catch current, A.
+
+    Returns
+    -------
+    dict
+        The options of :class:`~tendonvib.valve.controllers.Levels` (:data:`CATCH_S`, :data:`HOLD_A`).
+
+    Examples
+    --------
+    >>> levels(1e-3, 8.0)
+    {'delay_s': 0.001, 'catch_A': 8.0, 'catch_s': 0.006, 'hold_A': 4.0}
+    """
     return {"delay_s": delay_s, "catch_A": catch_A, "catch_s": CATCH_S, "hold_A": HOLD_A}
 
 
 def trial(delay_s: float, catch_A: float, cycles: int = TRIAL_CYCLES, seed: int = TUNING_SEED) -> dict:
-    """One trial of the grid: the landing velocities of each side (m/s; ``opening`` lands on the
-    opening magnet, ``closing`` on the seat) and whether every transition landed."""
+    """One trial of the grid: the open-loop system with the same levels for both transitions,
+    run in memory on the varied plant.
+
+    Parameters
+    ----------
+    delay_s : float
+        Catch delay after the release, s.
+    catch_A : float
+        Catch current, A.
+    cycles : int
+        Cycles to run.
+    seed : int
+        Seed of the plant's variation.
+
+    Returns
+    -------
+    dict
+        ``opening`` (lands on the opening magnet) and ``closing`` (on the seat), each with
+        ``v_mps`` (the landing velocities, m/s) and ``all_landed`` (every transition landed).
+    """
     from tendonvib.cosim.master import simulate
     from tendonvib.cosim.system import load_system
     from tendonvib.valve.cycles import system
@@ -87,8 +144,33 @@ def trial(delay_s: float, catch_A: float, cycles: int = TRIAL_CYCLES, seed: int 
 
 
 def choose(trials: dict[tuple[float, float], dict]) -> dict:
-    """Step 3 of the procedure on the trials ``(delay_s, catch_A) -> trial(...)``: per
-    transition, the levels of the landed trial with the lowest mean landing velocity."""
+    """Step 3 of the procedure: per transition, the levels of the landed trial with the lowest
+    mean landing velocity (the first in the trials' order on a tie).
+
+    Parameters
+    ----------
+    trials : dict
+        ``(delay_s, catch_A) -> trial(...)`` (s, A; :func:`trial`).
+
+    Returns
+    -------
+    dict
+        ``opening`` and ``closing``: :func:`levels` each.
+
+    Raises
+    ------
+    ConfigError
+        No trial landed every transition of one side.
+
+    Examples
+    --------
+    >>> ok = {"v_mps": [0.4], "all_landed": True}
+    >>> trials = {(0.0, 6.0): {"opening": ok, "closing": {"v_mps": [], "all_landed": False}},
+    ...           (1e-3, 7.0): {"opening": {"v_mps": [0.6], "all_landed": True}, "closing": ok}}
+    >>> chosen = choose(trials)
+    >>> chosen["opening"]["delay_s"], chosen["closing"]["catch_A"]
+    (0.0, 7.0)
+    """
     chosen = {}
     for name in ("opening", "closing"):
         landed = [(np.mean(r[name]["v_mps"]), key) for key, r in trials.items() if r[name]["all_landed"]]
@@ -100,14 +182,52 @@ def choose(trials: dict[tuple[float, float], dict]) -> dict:
 
 
 def tune(delays=DELAYS_S, currents=CURRENTS_A, cycles: int = TRIAL_CYCLES) -> dict:
-    """The whole procedure: the levels chosen for the opening and the closing transition."""
+    """The whole procedure (see the module; about a minute): the levels chosen for the opening
+    and the closing transition.
+
+    Parameters
+    ----------
+    delays : sequence of float
+        Catch delays to try, s.
+    currents : sequence of float
+        Catch currents to try, A.
+    cycles : int
+        Cycles per trial.
+
+    Returns
+    -------
+    dict
+        :func:`choose`'s levels.
+
+    Raises
+    ------
+    ConfigError
+        No trial landed every transition of one side.
+    """
     trials = {(d, i): trial(d, i, cycles) for d, i in itertools.product(delays, currents)}
     return choose(trials)
 
 
 def decoupling_trial(options: dict, cycles: int = DECOUPLING_CYCLES, seed: int = TUNING_SEED) -> dict:
-    """One trial of the decoupling grid: the landing velocities (m/s, both stops) and whether
-    every transition landed."""
+    """One trial of the decoupling grid: the decoupling system with ``options``, run in memory
+    on the varied plant.
+
+    Parameters
+    ----------
+    options : dict
+        Options of :class:`~tendonvib.valve.controllers.DecouplingController`, over the ready
+        system's.
+    cycles : int
+        Cycles to run.
+    seed : int
+        Seed of the plant's variation.
+
+    Returns
+    -------
+    dict
+        ``v_mps`` (the landing velocities on both stops, m/s) and ``all_landed`` (every
+        transition landed).
+    """
     from tendonvib.cosim.master import simulate
     from tendonvib.cosim.system import load_system
     from tendonvib.valve.cycles import system
@@ -120,8 +240,30 @@ def decoupling_trial(options: dict, cycles: int = DECOUPLING_CYCLES, seed: int =
 
 
 def choose_decoupling(trials: dict[tuple, dict]) -> tuple:
-    """Step 3 of the decoupling procedure on ``key -> decoupling_trial(...)``: the key of the
-    landed trial with the lowest mean landing velocity."""
+    """Step 3 of the decoupling procedure: the key of the landed trial with the lowest mean
+    landing velocity (the first in the trials' order on a tie).
+
+    Parameters
+    ----------
+    trials : dict
+        Key -> :func:`decoupling_trial`.
+
+    Returns
+    -------
+    tuple
+        The chosen key.
+
+    Raises
+    ------
+    ConfigError
+        No trial landed every transition.
+
+    Examples
+    --------
+    >>> choose_decoupling({(8000.0, 5e-4, 0.02): {"v_mps": [0.1], "all_landed": False},
+    ...                    (12000.0, 2e-3, 0.05): {"v_mps": [0.3], "all_landed": True}})
+    (12000.0, 0.002, 0.05)
+    """
     landed = [(np.mean(r["v_mps"]), key) for key, r in trials.items() if r["all_landed"]]
     if not landed:
         raise ConfigError("decoupling tuning: no trial of the grid landed every transition")
@@ -129,7 +271,24 @@ def choose_decoupling(trials: dict[tuple, dict]) -> tuple:
 
 
 def tune_decoupling(cycles: int = DECOUPLING_CYCLES) -> dict:
-    """The whole decoupling procedure: the controller's options (the fixed and the chosen)."""
+    """The whole decoupling procedure (see the module), each trial's mean printed to stderr.
+
+    Parameters
+    ----------
+    cycles : int
+        Cycles per trial.
+
+    Returns
+    -------
+    dict
+        The controller's options: :data:`DECOUPLING_FIXED` and the chosen ``observer_rad_s``
+        (rad/s), ``approach_s`` (s) and ``touch_mps`` (m/s).
+
+    Raises
+    ------
+    ConfigError
+        No trial landed every transition.
+    """
     trials = {}
     for w, a, v in itertools.product(OBSERVER_RAD_S, APPROACH_S, TOUCH_MPS):
         options = DECOUPLING_FIXED | {"observer_rad_s": w, "approach_s": a, "touch_mps": v}
