@@ -608,15 +608,19 @@ def _run_points(client, spec, plan: tuple, blobs, done, out: Path, progress: boo
         bar = tqdm(total=len(points), initial=len(done), unit="point", desc=spec.name)
     failed = 0
     try:
-        for fut in as_completed(futures):
-            batch = futures[fut]
-            for i, result in zip(batch, fut.result(), strict=True):
-                _write_point(points_dir, keys[i], contents[i], points[i], result, spec)
-                done[keys[i]] = result
-                failed += bool(result["error"])
-            if bar is not None:
-                bar.set_postfix(done=len(done) - failed, failed=failed, remaining=len(points) - len(done))
-                bar.update(len(batch))
+        # Ctrl-C is taken between batches: raised inside h5py's or Dask's weakref callbacks it
+        # would be printed and dropped (tendonvib.interrupts); a second one stops at once
+        with interrupts.deferred():
+            for fut in as_completed(futures):
+                batch = futures[fut]
+                for i, result in zip(batch, fut.result(), strict=True):
+                    _write_point(points_dir, keys[i], contents[i], points[i], result, spec)
+                    done[keys[i]] = result
+                    failed += bool(result["error"])
+                if bar is not None:
+                    bar.set_postfix(done=len(done) - failed, failed=failed, remaining=len(points) - len(done))
+                    bar.update(len(batch))
+                interrupts.check()
     finally:
         if bar is not None:
             bar.close()
