@@ -104,3 +104,22 @@ def test_the_block_contract_is_documented():
     assert contract is not None, "tendonvib.cosim.blocks defines the plug-in contract as Block"
     for method in ("state", "set_state", "process"):
         assert getattr(contract, method).__doc__, f"Block.{method} has no docstring"
+
+
+def test_the_examples_run():
+    """Every docstring's example runs and prints what it shows (numpy's repr as this numpy
+    prints it), as ``pytest --doctest-modules tendonvib`` would run them."""
+    import doctest
+
+    finder, runner = doctest.DocTestFinder(), doctest.DocTestRunner(optionflags=doctest.ELLIPSIS)
+    tried = 0
+    for _, _, module in modules():
+        for test in finder.find(module):
+            if test.examples:
+                runner.run(test, out=lambda text: None)
+                tried += 1
+    result = runner.summarize(verbose=False)
+    assert result.failed == 0, (
+        f"{result.failed} of {result.attempted} examples fail (pytest --doctest-modules tendonvib)"
+    )
+    assert tried >= 100
