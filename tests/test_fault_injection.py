@@ -37,7 +37,7 @@ failure the test checks:
   or lock file), except what the command documents it keeps: a ``run`` stopped by a write error
   after a checkpoint keeps ``<out>.partial``, which must hold a checkpoint (the last such file of
   a scenario is resumed, and must give the reference channels); a sweep keeps its
-  completed ``points/*.nc`` and ``runs/*.h5`` (checked to read back, run files complete);
+  completed ``points/*.json`` and ``runs/*.h5`` (checked to read back, run files complete);
 - the working folder of the command stays empty;
 - a rerun without the fault completes with the result of a run that never failed. Where the child
   left the folder as it was, that rerun is the fork-mode parent itself (same state, same command
@@ -504,16 +504,22 @@ def test_run_resume(shim, tmp_path, reference_run):
 
 def _sweep_allowed(rel: str) -> bool:
     """What a failed sweep may keep: its folders and completed point and run files."""
-    return rel in ("S", "S/points", "S/runs") or bool(re.fullmatch(r"S/(points/[0-9a-f]+\.nc|runs/[0-9a-f]+\.h5)", rel))
+    kept = r"S/(points/[0-9a-f]+\.json|runs/[0-9a-f]+\.h5)"
+    return rel in ("S", "S/points", "S/runs") or bool(re.fullmatch(kept, rel))
 
 
 def _incomplete_points(area: Path) -> list[str]:
     """Kept point and run files that do not read back, or run files not marked complete."""
     notes = []
-    for path in sorted(area.glob("S/points/*.nc")) + sorted(area.glob("S/runs/*.h5")):
+    for path in sorted(area.glob("S/points/*.json")):
+        try:
+            json.loads(path.read_text(encoding="utf-8"))["metrics"]
+        except (OSError, ValueError, KeyError) as exc:
+            notes.append(f"the kept {path.relative_to(area)} cannot be read: {str(exc)[:100]}")
+    for path in sorted(area.glob("S/runs/*.h5")):
         try:
             with h5py.File(path, "r") as f:
-                if path.suffix == ".h5" and not bool(f.attrs.get("complete", False)):
+                if not bool(f.attrs.get("complete", False)):
                     notes.append(f"the kept {path.relative_to(area)} is not complete")
         except OSError as exc:
             notes.append(f"the kept {path.relative_to(area)} cannot be read: {str(exc)[:100]}")

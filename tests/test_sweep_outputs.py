@@ -9,6 +9,7 @@ temp folder of its own, without the test session's redirection of Dask's scratch
 sweeps run the ready multisine-encoder system on copies of its FMU files, so that their points'
 keys stay the same during the module even if the FMUs are rebuilt meanwhile."""
 
+import json
 import os
 import re
 import shutil
@@ -102,7 +103,7 @@ def assert_only_results(work: Path, out: str, n_points: int) -> None:
     inside = listing(work / out)
     points = [p for p in inside if p.startswith("points/")]
     assert sorted(set(inside) - set(points)) == ["points", "results.nc"], inside
-    assert len(points) == n_points and all(p.endswith(".nc") and "/." not in p for p in points), inside
+    assert len(points) == n_points and all(p.endswith(".json") and "/." not in p for p in points), inside
     assert not [p for p in os.listdir(work) if p.startswith(".")], os.listdir(work)
 
 
@@ -232,7 +233,7 @@ def test_a_point_file_under_another_points_name_is_computed_again(finished, tmp_
     work = copied(finished, tmp_path)
     reference = results(work / "OUT" / "results.nc")
     (work / "OUT" / "results.nc").unlink()
-    first, second = (work / "OUT" / "points" / f"{key}.nc" for key in point_keys(work / "OUT" / "points"))
+    first, second = (work / "OUT" / "points" / f"{key}.json" for key in point_keys(work / "OUT" / "points"))
     kept = first.read_bytes()
     shutil.copyfile(first, second)
     proc = tendonvib_sweep(work, "two.toml", "--out", "OUT")
@@ -254,9 +255,8 @@ def test_a_point_file_under_another_points_name_is_computed_again(finished, tmp_
 def point_keys(folder: Path) -> list[str]:
     """The keys of the point files in ``folder``, each checked against the point it holds."""
     keys = []
-    for path in sorted(folder.glob("*.nc")):
-        with xr.open_dataset(path, engine="h5netcdf") as ds:
-            assert point_hash(ds.attrs["content"]) == path.stem
+    for path in sorted(folder.glob("*.json")):
+        assert point_hash(json.loads(path.read_text(encoding="utf-8"))["content"]) == path.stem
         keys.append(path.stem)
     return keys
 

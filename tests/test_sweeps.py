@@ -62,7 +62,7 @@ def test_encoder_mass_sweep_and_resume(client, tmp_path):
     res = ds["resonance_hz"].values
     assert np.all(np.diff(res) < 0)  # heavier encoder, lower resonance
     assert res[0] == pytest.approx(37.7, abs=2.0) and res[2] == pytest.approx(12.0, abs=1.0)
-    files = sorted((tmp_path / "points").glob("*.nc"))
+    files = sorted((tmp_path / "points").glob("*.json"))
     assert len(files) == 4
     stamps = {f.name: f.stat().st_mtime_ns for f in files}
     files[1].unlink()
@@ -70,7 +70,7 @@ def test_encoder_mass_sweep_and_resume(client, tmp_path):
         sweep(MASS, tmp_path, client=client, progress=False)
     again = sweep(MASS, tmp_path, client=client, progress=False, force=True)  # only the missing point runs
     np.testing.assert_allclose(again["resonance_hz"].values, res)
-    after = {f.name: f.stat().st_mtime_ns for f in (tmp_path / "points").glob("*.nc")}
+    after = {f.name: f.stat().st_mtime_ns for f in (tmp_path / "points").glob("*.json")}
     changed = [name for name in after if stamps.get(name) != after[name]]
     assert changed == [files[1].name]
 
@@ -79,7 +79,7 @@ def test_ctrl_c_counts_the_points_kept_wherever_it_lands(client, tmp_path, monke
     """Ctrl-C before or after the points are known says how many are kept in the folder (not
     "nothing was written" while it holds some); with none there, it says so."""
     sweep(MASS, tmp_path / "a", client=client, progress=False)
-    next(iter((tmp_path / "a" / "points").glob("*.nc"))).unlink()
+    next(iter((tmp_path / "a" / "points").glob("*.json"))).unlink()
     (tmp_path / "a" / "results.nc").unlink()  # as an interrupted sweep leaves its folder
 
     def interrupt(*args, **kwargs):
@@ -113,14 +113,12 @@ def test_failed_point_is_recorded_and_others_complete(client, tmp_path):
 
 
 def point_files(folder: Path) -> dict[str, tuple[dict, dict]]:
-    """Each point file in ``folder``: name -> (metric values, attributes but the wall time)."""
-    import xarray as xr
-
+    """Each point file in ``folder``: name -> (metric values, the rest but the wall time)."""
     out = {}
-    for path in sorted(folder.glob("*.nc")):
-        with xr.open_dataset(path, engine="h5netcdf") as ds:
-            attrs = {k: v for k, v in ds.attrs.items() if k != "wall_s"}
-            out[path.name] = ({k: float(v) for k, v in ds.data_vars.items()}, attrs)
+    for path in sorted(folder.glob("*.json")):
+        record = json.loads(path.read_text(encoding="utf-8"))
+        rest = {k: v for k, v in record.items() if k not in ("wall_s", "metrics")}
+        out[path.name] = ({k: v["value"] for k, v in record["metrics"].items()}, rest)
     return out
 
 
@@ -135,13 +133,13 @@ def test_batched_points_are_the_points_run_one_by_one_bit_for_bit(client, tmp_pa
         np.testing.assert_array_equal(three[name].values, one[name].values)
     assert list(three["error"].values) == [""] * 4
     assert point_files(tmp_path / "three" / "points") == point_files(tmp_path / "one" / "points")
-    stamps = {f.name: f.stat().st_mtime_ns for f in (tmp_path / "three" / "points").glob("*.nc")}
+    stamps = {f.name: f.stat().st_mtime_ns for f in (tmp_path / "three" / "points").glob("*.json")}
     second = next(name for name, (_, attrs) in point_files(tmp_path / "three" / "points").items()
-                  if json.loads(attrs["point"]) == {"encoder_mass_kg": 0.05})  # fmt: skip
+                  if attrs["point"] == {"encoder_mass_kg": 0.05})  # fmt: skip
     (tmp_path / "three" / "points" / second).unlink()  # the middle of the first batch (points 0-2)
     (tmp_path / "three" / "results.nc").unlink()
     again = sweep(MASS, tmp_path / "three", client=client, progress=False, points_per_batch=3)
-    after = {f.name: f.stat().st_mtime_ns for f in (tmp_path / "three" / "points").glob("*.nc")}
+    after = {f.name: f.stat().st_mtime_ns for f in (tmp_path / "three" / "points").glob("*.json")}
     assert [name for name in after if stamps.get(name) != after[name]] == [second]
     for name in ("resonance_hz", "zeta", "bandwidth_hz"):
         np.testing.assert_array_equal(again[name].values, one[name].values)
@@ -219,26 +217,31 @@ def test_points_per_batch_is_checked_before_anything_runs(tmp_path):
 @pytest.mark.parametrize(
     ("values", "error"),
     [
-        ((37.7, 0.21, 1e-300), ""),
+        ((37.7, 0.1 + 0.2, 1e-300), ""),
+        ((5e-324, -0.0, 1.7976931348623157e308), ""),
         ((float("nan"), float("inf"), -0.0), "MetricError: metric zeta is NaN: — non-ASCII, 'quoted'\nsecond line"),
     ],
 )
-def test_a_point_file_is_what_xarray_writes_byte_for_byte(tmp_path, values, error):
-    """The point file the client writes with h5py is, byte for byte, the one xarray writes for
-    the same dataset (scalar metrics with units, the point's attributes)."""
-    import dask
-    import xarray as xr
-
+def test_a_point_file_is_strict_json_and_reads_back_bit_for_bit(tmp_path, values, error):
+    """A point file is strict JSON (no NaN or Infinity tokens: a value that is not finite is
+    null), with each metric's units; what the sweep reads back from it is the result written,
+    bit for bit for every finite value (float64's repr round-trips exactly), NaN for the rest."""
     spec = load_sweep(MASS)
-    point = {"encoder_mass_kg": 0.137}
-    content = '{"config": {"é": 1}}'
+    content = json.dumps({"config": {"é": 1}, "measured": {"metrics": list(spec.metrics)}})
     result = {"metrics": dict(zip(spec.metrics, values, strict=True)), "error": error, "wall_s": 1.25}
-    runner._write_point(tmp_path, "k", content, point, result, spec)
-    data = {m: ((), v, {"units": spec.units[m]}) for m, v in result["metrics"].items()}
-    attrs = {"point": json.dumps(point), "content": content, "error": error, "hash": "k", "wall_s": 1.25}
-    with dask.config.set(scheduler="synchronous"):
-        expected = bytes(xr.Dataset(data, attrs=attrs).to_netcdf(engine="h5netcdf"))
-    assert (tmp_path / "k.nc").read_bytes() == expected
+    runner._write_point(tmp_path, "k", content, {"encoder_mass_kg": 0.137}, result, spec)
+
+    def refuse(token):
+        raise AssertionError(f"{token} is not JSON")
+
+    record = json.loads((tmp_path / "k.json").read_text(encoding="utf-8"), parse_constant=refuse)
+    assert record["point"] == {"encoder_mass_kg": 0.137} and record["hash"] == "k" and record["wall_s"] == 1.25
+    assert {m: v["units"] for m, v in record["metrics"].items()} == spec.units
+    back, wrong = runner._read_point(tmp_path / "k.json", content)
+    assert wrong == "" and back["error"] == error
+    for m, value in result["metrics"].items():
+        expected = np.float64(value) if np.isfinite(value) else np.float64(np.nan)
+        assert np.float64(back["metrics"][m]).tobytes() == expected.tobytes() or np.isnan(expected), m
 
 
 def test_a_killed_worker_loses_no_point(client, tmp_path):
@@ -253,7 +256,7 @@ def test_a_killed_worker_loses_no_point(client, tmp_path):
     def killer():
         deadline = time.time() + 60
         while time.time() < deadline:
-            if any(Path(tmp_path, "points").glob("*.nc")):
+            if any(Path(tmp_path, "points").glob("*.json")):
                 os.kill(pids[0], signal.SIGKILL)
                 killed.append(pids[0])
                 return
@@ -584,7 +587,7 @@ def test_ctrl_c_through_the_cli_is_one_line_counting_the_points_kept(tmp_path):
     def interrupted(wait_for_a_point: bool) -> str:
         proc = subprocess.Popen(args, cwd=tmp_path, stderr=subprocess.PIPE, text=True, start_new_session=True)
         deadline = time.monotonic() + 120
-        while wait_for_a_point and not any((tmp_path / "S" / "points").glob("*.nc")):
+        while wait_for_a_point and not any((tmp_path / "S" / "points").glob("*.json")):
             assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
             time.sleep(0.01)
         if not wait_for_a_point:
@@ -596,7 +599,7 @@ def test_ctrl_c_through_the_cli_is_one_line_counting_the_points_kept(tmp_path):
         return err
 
     err = interrupted(True)
-    points = sorted((tmp_path / "S" / "points").glob("*.nc"))
+    points = sorted((tmp_path / "S" / "points").glob("*.json"))
     assert 1 <= len(points) < 6 and f"; {len(points)} of 6 points are kept in " in err, err
     for extra in points[1:]:  # five points left to do: the second run cannot finish them in 1.5 s
         extra.unlink()

@@ -15,7 +15,7 @@ nothing is left in the temp folder, whether the sweep succeeds, fails or is inte
 
 The sweep's folder is locked while the sweep runs (:func:`tendonvib.files.output_lock`): a
 second sweep into it is refused at once. As a batch completes, the client writes each of its
-points' results to ``DIR/points/<hash>.nc`` (through :func:`tendonvib.files.atomic_output`), named by the hash
+points' results to ``DIR/points/<hash>.json`` (through :func:`tendonvib.files.atomic_output`), named by the hash
 of the point's full configuration, of what is measured on it and of the FMUs and Modelica
 sources it runs, and holding that description itself: running the sweep again reuses a point
 file only if the description it holds is this point's, so a changed model, or a file copied
@@ -57,7 +57,16 @@ from tendonvib.files import atomic_output, check_folder, check_output, lock_path
 from tendonvib.sweeps.metrics import compute
 from tendonvib.sweeps.spec import SweepSpec, load_sweep, point_content, point_hash
 
-__all__ = ["batches", "dask_setup", "failure_message", "fingerprints", "run_point", "run_points", "sweep"]
+__all__ = [
+    "batches",
+    "dask_setup",
+    "failure_message",
+    "fingerprints",
+    "point_record",
+    "run_point",
+    "run_points",
+    "sweep",
+]
 
 #: Longest --timeout (timeout_s) to reach a scheduler, s.
 MAX_TIMEOUT_S = 3600.0
@@ -68,12 +77,16 @@ MAX_POINTS_PER_BATCH = 16
 #: A batch sized by the sweep takes about 1/(this x worker threads) of the points left.
 BATCH_SHARE = 2
 #: The Dask settings of the LocalCluster: glibc's trim threshold not set for the workers, no
-#: statistical profiler sampling their threads every 10 ms, their monitors polling less often.
+#: statistical profiler sampling their threads every 10 ms, their monitors polling less often,
+#: and the event loops' watchdog (which only times how late a loop runs, for a log that is
+#: silenced here) ticking every second instead of every 20 ms: idle, that tick alone costs the
+#: client 2.6 % of a CPU and each worker 1.3 %.
 CLUSTER_SETTINGS = {
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     "distributed.worker.profile.enabled": False,
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.tick.interval": "1s",
 }
 SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
 _ADDRESS = re.compile(rf"(?:{'|'.join(SCHEMES)})://(\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+)(?::(\d+))?")
@@ -238,55 +251,51 @@ def _require_finite(metrics: dict, run, spec: SweepSpec, caught: list) -> None:
 
 
 def _write_point(folder: Path, key: str, content: str, point: dict, result: dict, spec: SweepSpec) -> None:
-    """Write one point's result to ``folder/<key>.nc``, with the description of the point
-    (:func:`~tendonvib.sweeps.spec.point_content`) it was computed for."""
-    attrs = {
-        "point": json.dumps(point),
-        "content": content,
-        "error": result["error"],
-        "hash": key,
-        "wall_s": float(result.get("wall_s", float("nan"))),
-    }
-    data = point_netcdf({m: (float(result["metrics"][m]), spec.units[m]) for m in spec.metrics}, attrs)
-    with atomic_output(folder / f"{key}.nc", force=True) as tmp:
-        tmp.write_bytes(data)
+    """Write one point's result to ``folder/<key>.json`` (:func:`point_record`)."""
+    data = json.dumps(point_record(key, content, point, result, spec), allow_nan=False, indent=1)
+    with atomic_output(folder / f"{key}.json", force=True) as tmp:
+        tmp.write_text(data + "\n", encoding="utf-8")
 
 
-def point_netcdf(metrics: dict[str, tuple[float, str]], attrs: dict[str, str | float]) -> bytes:
-    """A point file's bytes: what xarray writes for ``Dataset({name: ((), value, {"units": unit})},
-    attrs=attrs).to_netcdf(engine="h5netcdf")``, byte for byte (``test_sweeps.py`` checks it),
-    written by h5py directly in a fifth of the time, since the sweep's client writes one for
-    every point while the workers run.
+def point_record(key: str, content: str, point: dict, result: dict, spec: SweepSpec) -> dict:
+    """What a point file holds: strict JSON (a value that is not finite, as in a failed point,
+    is ``null``), each metric's value with its units, written exactly (``repr`` of a float64
+    reads back bit for bit), and the description of the point it was computed for
+    (:func:`~tendonvib.sweeps.spec.point_content`), whose hash is its name. Written by the
+    sweep's client for every point while the workers run: a fifth of what a NetCDF file costs.
 
     Parameters
     ----------
-    metrics : dict
-        Metric name -> (value, unit): float64 scalars, with ``_FillValue`` NaN, as xarray writes them.
-    attrs : dict
-        The file's attributes, in order: strings (UTF-8) or floats (1-element arrays).
+    key : str
+        The point's hash (:func:`~tendonvib.sweeps.spec.point_hash`).
+    content : str
+        The point's description, as hashed.
+    point : dict
+        The swept parameters' values.
+    result : dict
+        The point's result (:func:`run_point`).
+    spec : SweepSpec
+        The sweep (its metrics' units).
 
     Returns
     -------
-    bytes
-        The NetCDF-4 file, with h5netcdf's ``_NCProperties``.
+    dict
+        ``hash``, ``point``, ``error`` (``""`` or the message), ``wall_s`` (s), ``metrics``
+        (name -> ``value`` and ``units``) and ``content``.
     """
-    import io
+    return {
+        "hash": key,
+        "point": point,
+        "error": result["error"],
+        "wall_s": _finite(result.get("wall_s")),
+        "metrics": {m: {"value": _finite(result["metrics"][m]), "units": spec.units[m]} for m in spec.metrics},
+        "content": content,
+    }
 
-    import h5netcdf
-    import h5py
 
-    buffer = io.BytesIO()
-    with h5py.File(buffer, "w", track_order=True) as f:
-        for name, value in attrs.items():
-            f.attrs[name] = np.array([value], dtype=np.float64) if isinstance(value, float) else value
-        for name, (value, unit) in metrics.items():
-            variable = f.create_dataset(name, shape=(), dtype="f8", fillvalue=np.nan, track_order=True)
-            variable.attrs["_FillValue"] = np.array([np.nan])
-            variable.attrs["units"] = unit
-            variable[()] = value
-        made = f"version=2,h5netcdf={h5netcdf.__version__},hdf5={h5py.version.hdf5_version},h5py={h5py.__version__}"
-        f.attrs["_NCProperties"] = np.array(made, dtype=h5py.string_dtype("ascii", len(made)))
-    return buffer.getvalue()
+def _finite(value) -> float | None:
+    """``value`` as a float, or None (JSON's null) when it is missing or not finite."""
+    return float(value) if value is not None and math.isfinite(value) else None
 
 
 def _write_netcdf(ds, path: Path, force: bool) -> None:
@@ -304,19 +313,17 @@ def _write_netcdf(ds, path: Path, force: bool) -> None:
 def _read_point(path: Path, content: str) -> tuple[dict | None, str]:
     """The result in point file ``path`` if it was computed for the point ``content``
     describes; else None and what is wrong with the file ("" when there is none)."""
-    import xarray as xr
-
     from tendonvib.cosim.recorder import config_difference
 
     if not path.exists():
         return None, ""
     try:
-        with xr.open_dataset(path, engine="h5netcdf") as ds:
-            stored = ds.attrs.get("content")
-            result = {
-                "metrics": {k: float(v) for k, v in ds.data_vars.items()},
-                "error": str(ds.attrs.get("error", "")),
-            }
+        record = json.loads(path.read_bytes())
+        stored = record.get("content")
+        result = {
+            "metrics": {k: math.nan if v["value"] is None else float(v["value"]) for k, v in record["metrics"].items()},
+            "error": str(record.get("error", "")),
+        }
     except Exception as exc:  # an unreadable point file is computed again
         return None, f"cannot be read ({type(exc).__name__})"
     if stored is None:
@@ -515,7 +522,7 @@ def _done_points(points_dir: Path, expected: dict[str, str]) -> tuple[dict[str, 
     result of theirs (another point's, unreadable), with what is wrong with it."""
     done, rejected = {}, {}
     for key, content in expected.items():
-        result, wrong = _read_point(points_dir / f"{key}.nc", content)
+        result, wrong = _read_point(points_dir / f"{key}.json", content)
         if wrong:
             rejected[key] = wrong
         elif result is not None and not result["error"]:
@@ -530,11 +537,11 @@ def _note_rejected(points_dir: Path, rejected: dict[str, str]) -> None:
         return
     key, wrong = next(iter(rejected.items()))
     if len(rejected) == 1:
-        note = f"point file {points_dir / key}.nc {wrong}; its point is computed again"
+        note = f"point file {points_dir / key}.json {wrong}; its point is computed again"
     else:
         note = (
             f"{len(rejected)} point files in {points_dir} do not hold their points' results and are computed "
-            f"again (the first, {key}.nc, {wrong})"
+            f"again (the first, {key}.json, {wrong})"
         )
     warnings.warn(note, stacklevel=3)
 
@@ -745,7 +752,7 @@ def kept_message(out: Path, expected: dict[str, str]) -> str:
     how many; ``expected`` = key -> point content), or, before the points are known, how many
     point files the folder holds."""
     folder = out / "points"
-    files = {p.stem for p in folder.glob("*.nc")} if folder.is_dir() else set()
+    files = {p.stem for p in folder.glob("*.json")} if folder.is_dir() else set()
     if expected:
         kept, _ = _done_points(folder, expected)
         failed = sum(1 for k in expected if k in files and k not in kept)
