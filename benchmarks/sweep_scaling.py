@@ -18,8 +18,10 @@ The method, fixed before any run and the same for every configuration:
 * the clock then runs around the whole ``sweep()`` call (scattering the FMUs, submitting the
   batches of points, writing each point's file, assembling ``results.nc``) or around the whole
   serial loop;
-* points per second = N / that wall time; the configurations are measured in the order serial,
-  1 worker, 2 workers, in each of ``rounds`` rounds (the benchmark's ``--repeats``); a
+* points per second = N / that wall time; the configurations are measured in ``rounds`` rounds
+  (the benchmark's ``--repeats``), in the order serial, 1 worker, 2 workers in the odd rounds
+  and 2 workers, 1 worker, serial in the even ones (ABBA: a drift of the machine's speed that
+  is linear over two rounds favours no configuration); a
   configuration's figure is its median round, and the speed-up of n workers is the median over
   the rounds of the ratio of their points per second to the serial loop's in the same round.
   Nothing is retried or discarded.
@@ -139,16 +141,16 @@ def _load() -> float | None:
 
 
 def _label(n: int) -> str:
-    return f"{n} worker{'s' if n > 1 else ''}"
+    return "serial" if n == 0 else f"{n} worker{'s' if n > 1 else ''}"
 
 
 def sweep_scaling(n_points: int = 64, workers: tuple[int, ...] = (1, 2), name: str = MC_SWEEP,
                   progress=print, spec: SweepSpec | None = None, rounds: int = 1) -> dict:  # fmt: skip
-    """Run the method above, ``rounds`` times interleaved (serial, then each cluster, per round);
-    returns every figure (also what ``--json`` writes): each configuration's median round, and
+    """Run the method above, ``rounds`` times interleaved (in ABBA order, above), and return every
+    figure (also what ``--json`` writes): each configuration's median round, and
     each speed-up as the median over the rounds of that round's ratio (a shared machine's speed
     drifts between measurements; configurations measured next to each other share it)."""
-    from tendonvib.sweeps.runner import check_storable, fingerprints, run_point, run_points
+    from tendonvib.sweeps.runner import check_storable, fingerprints
 
     spec = spec if spec is not None else load_checked(n_points, name)
     sub = _subset_spec(spec, n_points)
@@ -169,30 +171,23 @@ def sweep_scaling(n_points: int = 64, workers: tuple[int, ...] = (1, 2), name: s
         logging.getLogger(log).setLevel(logging.ERROR)
     check_storable(sub, sub.points())  # the client's NetCDF writer, imported and run once
     measured: dict[str, list[dict]] = {}
+    values: dict[str, list[dict]] = {}  # configuration -> each round's metric -> values of the points
     with tempfile.TemporaryDirectory(prefix="tendonvib-bench-") as tmp:
         for r in range(rounds):
-            with one_blas_thread() as blas_libraries:
-                with Stopwatch() as w_warm:
-                    run_point(warm, sub, blobs)
-                load = _load()
-                with Stopwatch() as w:
-                    results = run_points(configs, sub, blobs)
-            serial = {m: [r_["metrics"][m] for r_ in results] for m in spec.metrics}
-            measured.setdefault("serial", []).append({
-                "workers": 0,
-                "warm_up_s": w_warm.s,
-                "wall_s": w.s,
-                "points_per_s": n_points / w.s,
-                "failed": sum(bool(r_["error"]) for r_ in results),
-                "load_average_1min": [load, _load()],
-                "blas_libraries_at_one_thread": blas_libraries,
-            })  # fmt: skip
-            progress(f"  sweep, serial loop: {n_points / w.s:.2f} points/s")
-            for n in workers:
-                folder = Path(tmp) / f"round-{r}"
-                folder.mkdir(exist_ok=True)
-                measured.setdefault(_label(n), []).append(_on_cluster(n, sub, warm, blobs, serial, folder))
-                progress(f"  sweep on {_label(n)}: {measured[_label(n)][-1]['points_per_s']:.2f} points/s")
+            for n in [0, *workers] if r % 2 == 0 else [*reversed(workers), 0]:  # ABBA: a linear drift cancels
+                if n == 0:
+                    run, metrics = _serial(configs, sub, warm, blobs)
+                else:
+                    (Path(tmp) / f"round-{r}").mkdir(exist_ok=True)
+                    run, metrics = _on_cluster(n, sub, warm, blobs, Path(tmp) / f"round-{r}")
+                measured.setdefault(_label(n), []).append(run)
+                values.setdefault(_label(n), []).append(metrics)
+                where = "serial loop" if n == 0 else f"on {_label(n)}"
+                progress(f"  sweep, {where}: {run['points_per_s']:.2f} points/s")
+    for n in workers:
+        for run, got, reference in zip(measured[_label(n)], values[_label(n)], values["serial"], strict=True):
+            gaps = [float(np.nanmax(np.abs(got[m] - reference[m]))) for m in sub.metrics]
+            run["max_difference_from_serial"] = max(gaps)
     for label, runs in measured.items():
         speeds = [run["points_per_s"] for run in runs]
         median_run = runs[speeds.index(statistics.median_low(speeds))]
@@ -206,13 +201,36 @@ def sweep_scaling(n_points: int = 64, workers: tuple[int, ...] = (1, 2), name: s
         out["speedup_2_over_1"] = ratio(_label(workers[1]), _label(workers[0]))
     for n in workers:
         out[f"speedup_{n}_over_serial"] = ratio(_label(n), "serial")
-    out["metric_summary"] = {m: _summary(serial[m]) for m in spec.metrics}
+    out["metric_summary"] = {m: _summary(values["serial"][-1][m]) for m in spec.metrics}
     return out
 
 
-def _on_cluster(n: int, sub: FirstPoints, warm: dict, blobs: dict, serial: dict, tmp: Path) -> dict:
+def _serial(configs: list[dict], sub: FirstPoints, warm: dict, blobs: dict) -> tuple[dict, dict]:
+    """Run the warm-up point, then time the serial loop, with one BLAS thread; returns its
+    figures and the points' metrics (name -> values)."""
+    from tendonvib.sweeps.runner import run_point, run_points
+
+    with one_blas_thread() as blas_libraries:
+        with Stopwatch() as w_warm:
+            run_point(warm, sub, blobs)
+        load = _load()
+        with Stopwatch() as w:
+            results = run_points(configs, sub, blobs)
+    run = {
+        "workers": 0,
+        "warm_up_s": w_warm.s,
+        "wall_s": w.s,
+        "points_per_s": len(configs) / w.s,
+        "failed": sum(bool(r["error"]) for r in results),
+        "load_average_1min": [load, _load()],
+        "blas_libraries_at_one_thread": blas_libraries,
+    }
+    return run, {m: np.asarray([r["metrics"][m] for r in results]) for m in sub.metrics}
+
+
+def _on_cluster(n: int, sub: FirstPoints, warm: dict, blobs: dict, tmp: Path) -> tuple[dict, dict]:
     """Start a LocalCluster of ``n`` processes as ``tendonvib sweep`` does, warm every worker up,
-    then time ``sweep()``."""
+    then time ``sweep()``; returns its figures and the points' metrics (name -> values)."""
     from distributed import Client
 
     from tendonvib.sweeps.runner import _local_cluster, _worker_threads, batches, run_point, sweep
@@ -235,7 +253,7 @@ def _on_cluster(n: int, sub: FirstPoints, warm: dict, blobs: dict, serial: dict,
         client.close()
         cluster.close()
     flat = {m: np.asarray(ds[m].values).reshape(-1)[:n_points] for m in sub.metrics}
-    return {
+    run = {
         "workers": n,
         "start_up_s": w_start.s,
         "warm_up_s": w_warm.s,
@@ -244,7 +262,5 @@ def _on_cluster(n: int, sub: FirstPoints, warm: dict, blobs: dict, serial: dict,
         "batches": n_batches,
         "failed": int(np.count_nonzero(np.asarray(ds["error"].values).reshape(-1)[:n_points] != "")),
         "load_average_1min": load,
-        "max_difference_from_serial": max(
-            float(np.nanmax(np.abs(flat[m] - np.asarray(serial[m])))) for m in sub.metrics
-        ),
     }
+    return run, flat

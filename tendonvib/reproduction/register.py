@@ -196,10 +196,10 @@ def _chain() -> list[dict]:
         ),
         _entry(
             "gain stage, control",
-            "the gain stage in the control study's systems",
+            "the gain stage in the systems of Fig. 5 and of the control study",
             f"{stage:g}",
             "assumed",
-            ["control"],
+            ["fig5", "control"],
             f"gain {paper.GAIN_STAGE:g}",
             f"so that +-{amplitude:g} mm at {top:g} Hz does not clip the ADC",
         ),
