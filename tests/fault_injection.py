@@ -132,6 +132,36 @@ class Outcome:
         return self.per_class[cls]
 
 
+def chunk_write_groups(calls: list[Call], large: int = 65536) -> list[int]:
+    """Where each group of a run's chunk writes starts: the data of its channels, written at each
+    checkpoint and at the end (``tendonvib.cosim.recorder``).
+
+    Parameters
+    ----------
+    calls : list of Call
+        A logged command's countable calls (:attr:`Outcome.calls`).
+    large : int
+        Bytes from which a write is a chunk write (64 KiB: one channel's second of samples at
+        20 kHz is 160,000 bytes, a new chunk 524,288; HDF5's metadata writes are a few KiB, and
+        the few rows that complete a chunk are counted with them).
+
+    Returns
+    -------
+    list of int
+        The index (:attr:`Call.index`) of the first write of each run of consecutive large
+        writes, in order.
+    """
+    groups, previous = [], False
+    for call in calls:
+        if call.cls != "write":
+            continue
+        is_large = call.size >= large
+        if is_large and not previous:
+            groups.append(call.index)
+        previous = is_large
+    return groups
+
+
 def errno_name(value: int) -> str:
     """The symbolic name of an errno value (``ENOSPC`` for 28)."""
     return ERRNO_NAMES.get(value, errno.errorcode.get(value, str(value)))

@@ -124,7 +124,7 @@ C_BLOCKS = ['components.digital.block="c_double_integrator"', 'components.source
 
 def test_a_cosimulation_with_the_c_blocks_is_bit_identical():
     """Fig. 5's feedforward run with both C FMUs in place of the Python blocks: every channel
-    equal, 3 s of it (the 60-s run is the slow test below)."""
+    equal, 3 s of it (the 10-s multisine run is the slow test below)."""
     python = simulate(load_system("feedforward", duration_s=3.0))
     c = simulate(load_system("feedforward", C_BLOCKS, duration_s=3.0))
     assert list(c) == list(python)
@@ -147,11 +147,17 @@ def test_a_c_block_checkpoints_and_resumes_bit_identically():
 
 
 @pytest.mark.slow
-def test_a_60_s_cosimulation_with_the_c_integrator_is_bit_identical():
-    """The 60-s identification multisine (Table II) with the C integrator in place of the
-    Python one: every channel equal."""
+def test_a_10_s_multisine_cosimulation_with_the_c_integrator_is_bit_identical():
+    """The identification multisine (Table II) with the C integrator in place of the Python one:
+    every channel equal, over its first 10 s (of 60): the start from rest, the cascade's 1-Hz
+    high-passes settling, six periods of the 1.6384-s multisine and ten of the master's 1-s
+    chunks. The integrator's FMU has no state a longer run reaches: it is a linear,
+    time-invariant filter that ignores the step's time (fmi2DoStep only checks the step size),
+    and its recursion over 1.2 million samples, 60 s, is checked against the Python block by
+    test_the_c_integrator_steps_as_the_python_block_for_60_s."""
     sets = ['components.digital.block="c_double_integrator"']
-    python, c = simulate(load_system("multisine-encoder")), simulate(load_system("multisine-encoder", sets))
+    python = simulate(load_system("multisine-encoder", duration_s=10.0))
+    c = simulate(load_system("multisine-encoder", sets, duration_s=10.0))
     for name in python:
         np.testing.assert_array_equal(c[name], python[name], err_msg=name)
 

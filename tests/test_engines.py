@@ -24,8 +24,11 @@ def assert_same(a, b):
 @pytest.mark.parametrize("coupling", ["exact", "explicit"])
 @pytest.mark.parametrize(("name", "rate"), [("multisine-encoder", "20000"), ("sweep-encoder", "66.7")])
 def test_open_loop_with_noise(name, rate, coupling):
-    # the explicit scheme is stable with the stiff rod only below 44 us; its per-step Python path is slow
-    step, duration = (5e-5, 1.5) if coupling == "exact" else (1e-5, 0.3)
+    # the explicit scheme is stable with the stiff rod only below 44 us; its per-step Python path is slow.
+    # Exact: 1.1 s, two of the master's 1-s chunks (the engines' state carried from one advance to
+    # the next is compared), at 66.7 Hz 73 DAQ instants, each 299 or 300 steps apart, a pattern
+    # that repeats every 20 instants; the fmpy reference costs its steps (0.2 ms of CPU each).
+    step, duration = (5e-5, 1.1) if coupling == "exact" else (1e-5, 0.3)
     system = load_system(
         name,
         [

@@ -93,6 +93,7 @@ from fault_injection import (
     Outcome,
     Shim,
     build_shim,
+    chunk_write_groups,
     describe_difference,
     error_line_problems,
     replay_line,
@@ -456,14 +457,7 @@ def test_run_force(shim, tmp_path, reference_run):
 def _kill_point(ref: Outcome) -> int:
     """The call before which a run is SIGKILLed to leave a resumable partial file: the first chunk
     write (64 KiB or more) of the second group of them, which follows the first checkpoint."""
-    groups, previous = [], False
-    for call in ref.calls:
-        if call.cls != "write":
-            continue
-        large = call.size >= 65536
-        if large and not previous:
-            groups.append(call.index)
-        previous = large
+    groups = chunk_write_groups(ref.calls)
     assert len(groups) >= 2, "the reference run wrote fewer than two groups of chunks"
     return groups[1]
 

@@ -22,6 +22,8 @@ other reference experiments).
   so fmpy runs the first ``FMPY_STEPS`` steps, the same calls replayed through the FMU's C API
   (``euler``: fmpy's ForwardEuler arithmetic, time grid and event handling) must give its outputs
   there to 1e-12 of their peak, and the replay runs the whole experiment.
+  Both step loops (the Euler replay and the Co-Simulation's) are ``LOOPS``, compiled here: a
+  loop in Python through ctypes costs 15-25 us a step, against below 1 us for the FMU's work.
   The models with the stiff rod joint state instead, in their description and documentation,
   the largest stable Euler step; it is recomputed here from the eigenvalues of the FMU's own
   Jacobian (fmi2GetDirectionalDerivative), and Euler runs at 0.8 and 1.2 times it decay and grow.
@@ -36,9 +38,12 @@ import ctypes
 import html
 import re
 import shutil
+import subprocess
 import tempfile
 import zipfile
+from pathlib import Path
 
+import fmpy
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description, simulate_fmu
@@ -52,6 +57,91 @@ TOLERANCE = 0.01  # of each output's peak
 FMPY_STEPS = 4000  # fmpy's own Euler over these steps pins the replay (about 0.2 s of fmpy)
 REPLAY = 1e-12  # of each output's peak: the same floating-point operations, inputs interpolated by np.interp
 CASES = [(model, name) for model in MODELS for name in ("step", "chirp")]
+
+LOOPS = r"""
+/* The step loops of cosimulation() and euler(): the calls their docstrings list, in that order,
+   on the FMU's library (a dlopen handle). Each returns the number of steps done: fewer when a
+   call of that step did not return fmi2OK (-1: before the first step). */
+#include <dlfcn.h>
+#include <stddef.h>
+#include "fmi2FunctionTypes.h"
+
+#define F(name) name##TYPE* name = (name##TYPE*)dlsym(lib, #name); if (!name) return -1
+
+long cosimulate(void* lib, fmi2Component c, long n, const double* t, double h, const fmi2ValueReference* vu,
+                size_t nu, const double* u, const fmi2ValueReference* vy, size_t ny, double* y) {
+    long k;
+    F(fmi2SetReal); F(fmi2GetReal); F(fmi2DoStep);
+    if (fmi2GetReal(c, vy, ny, y) != fmi2OK) return -1;
+    for (k = 0; k < n; k++) {
+        if (fmi2SetReal(c, vu, nu, u + k * nu) != fmi2OK || fmi2DoStep(c, t[k], h, fmi2True) != fmi2OK ||
+            fmi2SetReal(c, vu, nu, u + (k + 1) * nu) != fmi2OK || fmi2GetReal(c, vy, ny, y + (k + 1) * ny) != fmi2OK)
+            return k;
+    }
+    return n;
+}
+
+long euler(void* lib, fmi2Component c, long n, const double* t, size_t nx, double* x, double* dx,
+           const fmi2ValueReference* vu, size_t nu, const double* u, const fmi2ValueReference* vy, size_t ny,
+           double* y) {
+    fmi2Boolean enter = fmi2False, stop = fmi2False;
+    fmi2EventInfo info = {0, 0, 0, 0, 0, 0.0};
+    double dt;
+    long k;
+    size_t i;
+    F(fmi2GetContinuousStates); F(fmi2GetDerivatives); F(fmi2SetContinuousStates); F(fmi2SetTime);
+    F(fmi2SetReal); F(fmi2GetReal); F(fmi2CompletedIntegratorStep); F(fmi2EnterEventMode);
+    F(fmi2NewDiscreteStates); F(fmi2EnterContinuousTimeMode);
+    if (fmi2GetReal(c, vy, ny, y) != fmi2OK) return -1;
+    for (k = 0; k < n; k++) {
+        if (fmi2GetContinuousStates(c, x, nx) != fmi2OK || fmi2GetDerivatives(c, dx, nx) != fmi2OK) return k;
+        dt = t[k + 1] - t[k];
+        for (i = 0; i < nx; i++) x[i] += dt * dx[i]; /* fmpy's x += dt * dx: a product, then a sum */
+        if (fmi2SetContinuousStates(c, x, nx) != fmi2OK || fmi2SetTime(c, t[k + 1]) != fmi2OK ||
+            fmi2SetReal(c, vu, nu, u + (k + 1) * nu) != fmi2OK ||
+            fmi2CompletedIntegratorStep(c, fmi2True, &enter, &stop) != fmi2OK)
+            return k;
+        if (enter) { /* the event iteration of event() */
+            if (fmi2EnterEventMode(c) != fmi2OK) return k;
+            do {
+                if (fmi2NewDiscreteStates(c, &info) != fmi2OK) return k;
+            } while (info.newDiscreteStatesNeeded);
+            if (fmi2EnterContinuousTimeMode(c) != fmi2OK) return k;
+        }
+        if (fmi2GetReal(c, vy, ny, y + (k + 1) * ny) != fmi2OK) return k;
+    }
+    return n;
+}
+"""
+_P, _N = ctypes.c_void_p, ctypes.c_size_t
+_ARGTYPES = {
+    "cosimulate": [_P, _P, ctypes.c_long, _P, ctypes.c_double, _P, _N, _P, _P, _N, _P],
+    "euler": [_P, _P, ctypes.c_long, _P, _N, _P, _P, _P, _N, _P, _P, _N, _P],
+}
+
+
+@pytest.fixture(scope="module")
+def loops(tmp_path_factory):
+    """``LOOPS`` compiled with warnings as errors and without fused multiply-adds (fmpy's numpy
+    has none: the Euler update must round as its product and sum do), loaded by ctypes."""
+    folder = tmp_path_factory.mktemp("loops")
+    source, library = folder / "loops.c", folder / "loops.so"
+    source.write_text(LOOPS)
+    headers = Path(fmpy.__file__).resolve().parent / "c-code"  # fmpy's copy of the FMI 2.0 headers
+    command = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-ffp-contract=off", "-fPIC", "-shared"]
+    done = subprocess.run(
+        [*command, f"-I{headers}", str(source), "-ldl", "-o", str(library)], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    lib = ctypes.CDLL(str(library))
+    for name, argtypes in _ARGTYPES.items():
+        getattr(lib, name).argtypes, getattr(lib, name).restype = argtypes, ctypes.c_long
+    return lib
+
+
+def _address(a: np.ndarray) -> int:
+    assert a.flags.c_contiguous, "the C loops read and write rows in place"
+    return a.ctypes.data
 
 
 def experiment(md, model, name):
@@ -83,7 +173,7 @@ class Unpacked:
         shutil.rmtree(self.folder, ignore_errors=True)
 
 
-def cosimulation(path, signal, duration, h, outputs, start):
+def cosimulation(loops, path, signal, duration, h, outputs, start):
     """The Co-Simulation FMU stepped at h, each input held at its value at the step's start, the
     outputs read after each step with the next input set."""
     with Unpacked(path) as fmu_dir:
@@ -102,28 +192,21 @@ def cosimulation(path, signal, duration, h, outputs, start):
             fmu.setReal([vr[name]], [value])
         fmu.setReal(in_vr, list(inputs[:, 0]))
         fmu.exitInitializationMode()
-        y = steps(fmu, t, h, np.ascontiguousarray(inputs.T), in_vr, out_vr)
+        y = steps(loops, fmu, t, h, np.ascontiguousarray(inputs.T), in_vr, out_vr)
         fmu.terminate()
         fmu.freeInstance()
     return t, y
 
 
-def _doubles(row):
-    return row.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-
-
-def steps(fmu, t, h, u, in_vr, out_vr):
-    """The loop of ``cosimulation`` (inputs u[k] over step k, outputs read with u[k + 1] set),
-    its C functions called directly (fmpy's wrappers cost more than the step)."""
-    c, dll = fmu.component, fmu.dll
-    vr_in, vr_out = ((ctypes.c_uint * len(v))(*v) for v in (in_vr, out_vr))
+def steps(loops, fmu, t, h, u, in_vr, out_vr):
+    """The loop of ``cosimulation`` (inputs u[k] over step k, outputs read with u[k + 1] set):
+    fmi2SetReal, fmi2DoStep(t[k], h), fmi2SetReal, fmi2GetReal a step, in ``LOOPS``."""
+    vu, vy = (np.array(v, dtype=np.uint32) for v in (in_vr, out_vr))
     y = np.zeros((len(t), len(out_vr)))
-    dll.fmi2GetReal(c, vr_out, len(out_vr), _doubles(y[0]))
-    for k in range(len(t) - 1):
-        dll.fmi2SetReal(c, vr_in, len(in_vr), _doubles(u[k]))
-        assert dll.fmi2DoStep(c, ctypes.c_double(t[k]), ctypes.c_double(h), 1) == 0, t[k]
-        dll.fmi2SetReal(c, vr_in, len(in_vr), _doubles(u[k + 1]))
-        dll.fmi2GetReal(c, vr_out, len(out_vr), _doubles(y[k + 1]))
+    n = len(t) - 1
+    args = [fmu.dll._handle, fmu.component, n, _address(t), h, _address(vu), len(vu), _address(u)]
+    done = loops.cosimulate(*args, _address(vy), len(vy), _address(y))
+    assert done == n, f"the Co-Simulation's step at {t[max(done, 0)]} s failed (a call did not return fmi2OK)"
     return y.T
 
 
@@ -142,14 +225,14 @@ def relative_errors(result, t_cs, y_cs, outputs):
 
 @pytest.mark.spread
 @pytest.mark.parametrize(("model", "name"), CASES)
-def test_cvode_at_the_default_tolerance_matches_cosimulation(fmus, model, name):
+def test_cvode_at_the_default_tolerance_matches_cosimulation(fmus, loops, model, name):
     md = read_model_description(str(fmus[model]))
     outputs = [v.name for v in md.modelVariables if v.causality == "output"]
     signal, duration, start = experiment(md, model, name)
     result = simulate_fmu(
         str(fmus[model]), fmi_type="ModelExchange", stop_time=duration, input=signal, output=outputs, start_values=start
     )
-    t, y = cosimulation(fmus[model], signal, duration, 1e-3, outputs, start)
+    t, y = cosimulation(loops, fmus[model], signal, duration, 1e-3, outputs, start)
     errors = relative_errors(result, t, y, outputs)
     assert max(errors.values()) < TOLERANCE, errors
 
@@ -167,7 +250,7 @@ def stated_limit(md) -> float:
 @pytest.mark.slow
 @pytest.mark.spread
 @pytest.mark.parametrize(("model", "name"), CASES)
-def test_euler_at_the_default_step_matches_cosimulation(fmus, model, name):
+def test_euler_at_the_default_step_matches_cosimulation(fmus, loops, model, name):
     md = read_model_description(str(fmus[model]))
     if stiff(md):  # the stated limit instead (test_euler_limit_is_stated checks it): the step is beyond it
         assert float(md.defaultExperiment.stepSize) > stated_limit(md)
@@ -188,10 +271,10 @@ def test_euler_at_the_default_step_matches_cosimulation(fmus, model, name):
         output=outputs,
         start_values=start,
     )
-    y_euler = euler(fmus[model], signal, steps, h, outputs, start)
+    y_euler = euler(loops, fmus[model], signal, steps, h, outputs, start)
     replayed = relative_errors(result, np.arange(fmpy_steps + 1) * h, y_euler[:, : fmpy_steps + 1], outputs)
     assert max(replayed.values()) < REPLAY, replayed
-    t, y = cosimulation(fmus[model], signal, duration, h, outputs, start)
+    t, y = cosimulation(loops, fmus[model], signal, duration, h, outputs, start)
     errors = {
         name: float(np.max(np.abs(y_euler[k] - y[k])) / max(np.max(np.abs(y[k])), 1e-300))
         for k, name in enumerate(outputs)
@@ -199,7 +282,7 @@ def test_euler_at_the_default_step_matches_cosimulation(fmus, model, name):
     assert max(errors.values()) < TOLERANCE, errors
 
 
-def euler(path, signal, steps, h, outputs, start):
+def euler(loops, path, signal, steps, h, outputs, start):
     """Outputs (one row per output, at t_k = k h, k = 0..steps) of fmpy's explicit Euler replayed
     through the Model Exchange FMU's C API: x += (t_k+1 - t_k) dx, then fmi2SetTime(t_k+1) and the
     inputs at t_k+1 (linear interpolation of the signal), fmi2CompletedIntegratorStep and, when it
@@ -220,7 +303,7 @@ def euler(path, signal, steps, h, outputs, start):
         fmu.exitInitializationMode()
         event(fmu)
         fmu.enterContinuousTimeMode()
-        y = replay(fmu, md.numberOfContinuousStates, t, inputs, [vr[n] for n in names], [vr[n] for n in outputs])
+        y = replay(loops, fmu, md.numberOfContinuousStates, t, inputs, [vr[n] for n in names], [vr[n] for n in outputs])
         fmu.terminate()
         fmu.freeInstance()
     return y
@@ -232,30 +315,15 @@ def event(fmu):
         pass
 
 
-def replay(fmu, nx, t, inputs, in_vr, out_vr):
-    """The Euler loop of ``euler`` on an FMU in continuous-time mode, its C functions called
-    directly (fmpy's wrappers cost more than the step)."""
-    c, dll = fmu.component, fmu.dll
-    x, dx = np.zeros(nx), np.zeros(nx)
-    px, pdx = (a.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for a in (x, dx))
-    vr_in, vr_out = ((ctypes.c_uint * len(v))(*v) for v in (in_vr, out_vr))
+def replay(loops, fmu, nx, t, inputs, in_vr, out_vr):
+    """The Euler loop of ``euler`` on an FMU in continuous-time mode, in ``LOOPS``."""
+    vu, vy = (np.array(v, dtype=np.uint32) for v in (in_vr, out_vr))
+    x, dx, u = np.zeros(nx), np.zeros(nx), np.ascontiguousarray(inputs)
     y = np.zeros((len(t), len(out_vr)))
-    u = np.ascontiguousarray(inputs)
-    enter, stop = ctypes.c_int(0), ctypes.c_int(0)
-    dll.fmi2GetReal(c, vr_out, len(out_vr), _doubles(y[0]))
-    for k in range(len(t) - 1):
-        dll.fmi2GetContinuousStates(c, px, nx)
-        dll.fmi2GetDerivatives(c, pdx, nx)
-        x += (t[k + 1] - t[k]) * dx
-        dll.fmi2SetContinuousStates(c, px, nx)
-        dll.fmi2SetTime(c, ctypes.c_double(t[k + 1]))
-        dll.fmi2SetReal(c, vr_in, len(in_vr), _doubles(u[k + 1]))
-        assert dll.fmi2CompletedIntegratorStep(c, 1, ctypes.byref(enter), ctypes.byref(stop)) == 0
-        if enter.value:
-            fmu.enterEventMode()
-            event(fmu)
-            fmu.enterContinuousTimeMode()
-        dll.fmi2GetReal(c, vr_out, len(out_vr), _doubles(y[k + 1]))
+    n = len(t) - 1
+    args = [fmu.dll._handle, fmu.component, n, _address(t), nx, _address(x), _address(dx)]
+    done = loops.euler(*args, _address(vu), len(vu), _address(u), _address(vy), len(vy), _address(y))
+    assert done == n, f"the Euler step to {t[max(done, 0) + 1]} s failed (a call did not return fmi2OK)"
     return y.T
 
 
@@ -329,7 +397,7 @@ def test_euler_limit_is_stated(fmus, model):
 
 
 @pytest.mark.parametrize("model", MODELS)
-def test_state_nominals_are_the_scales_of_the_states(fmus, model):
+def test_state_nominals_are_the_scales_of_the_states(fmus, loops, model):
     """Every state declares a nominal, within a factor 10 of its largest magnitude over the step
     and chirp experiments (Co-Simulation, 0.1-ms steps), and fmi2GetNominalsOfContinuousStates
     returns them."""
@@ -340,7 +408,7 @@ def test_state_nominals_are_the_scales_of_the_states(fmus, model):
     peaks = np.zeros(len(states))
     for name in ("step", "chirp"):
         signal, duration, start = experiment(md, model, name)
-        _, x = cosimulation(path, signal, duration, 1e-4, [s.name for s in states], start)
+        _, x = cosimulation(loops, path, signal, duration, 1e-4, [s.name for s in states], start)
         offsets = np.array([start.get(s.name, 0.0) for s in states])
         peaks = np.maximum(peaks, np.max(np.abs(x - offsets[:, None]), axis=1))
     ratio = nominals / peaks

@@ -23,7 +23,11 @@ from fmpy import read_model_description
 from tendonvib.fmus import VALVE_MODELS, build_fmu
 from tendonvib.fmus.build import _fmi_header_dir, recompile_fmu
 
-SANITIZE = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", "-g")
+# -O0 (after the build's -O2, so it wins): every load, store and arithmetic operation of the source
+# stays in the binary with its check (an optimiser may remove some), and gcc builds the eight FMUs
+# in a third of the time it takes at -O2 (measured: 11 s against 38 s of CPU, Valve.Actuator's
+# generated code 4 s against 16 s); the calls the tests make cost the same either way.
+SANITIZE = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", "-g", "-O0")
 TESTS = Path(__file__).resolve().parent
 REPORTS = ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:")
 

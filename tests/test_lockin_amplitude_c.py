@@ -145,14 +145,22 @@ def _bit_identical(duration_s: float) -> None:
 
 def test_a_3_s_amplitude_control_run_with_the_c_controller_is_bit_identical():
     """amplitude-control (the triceps load, Fig. 5's profile) with the C FMU in place of the
-    Python block: every channel equal over 3 s (the 60-s run is the slow test below)."""
+    Python block: every channel equal over 3 s (the 11-s run is the slow test below)."""
     _bit_identical(3.0)
 
 
 @pytest.mark.slow
-def test_a_60_s_amplitude_control_run_with_the_c_controller_is_bit_identical():
-    """The same over 60 s (1.2 million DAQ samples, 12 000 updates of the law; measured: equal)."""
-    _bit_identical(60.0)
+def test_an_11_s_amplitude_control_run_with_the_c_controller_is_bit_identical():
+    """The same over 11 s (220 000 DAQ samples, 2200 updates of the law): every state the
+    controller reaches in a 60-s run (measured on the Python block): the first measurement taken
+    whole (its command at 0.105 s), the adaptation along the 20 -> 100 Hz sweep (1-9 s), the
+    corner at 9 s and the hold at 100 Hz, and 1 s past the profile's last point (10 s), where the
+    profile's frequency and phase take their branch for times after it, which a 10-s run never
+    reaches (200 updates, 16 of the law's 0.06-s memories: the correction there is the 60-s run's,
+    its gain constant within 1e-5 from 10 s to 60 s). The command is never limited in the 60-s
+    run (its largest demand 8.40 V, below u_max_V = 9.9 V), so no saturation is left out (the
+    open-loop test above saturates it at 1 V). What 60 s adds is only more of that steady hold."""
+    _bit_identical(11.0)
 
 
 def _libcosim(package, n: int) -> dict[str, np.ndarray]:

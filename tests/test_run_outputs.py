@@ -11,9 +11,14 @@ import stat
 import h5py
 import numpy as np
 import pytest
-from test_cli import SMALL, _start, _wait_for, channels, refused, tendonvib
+from fault_injection import Shim, build_shim, chunk_write_groups
+from test_cli import SMALL, channels, refused, tendonvib
 
-RUN = ["multisine-encoder", "--duration", "120", "--checkpoint", "1", "--quiet"]
+#: 5 s, a checkpoint every second (the shortest interval allowed): a run stopped after its second
+#: checkpoint resumes from 2 s through two more checkpoints, the second of which (rows 60,000 to
+#: 80,000) starts the channels' second HDF5 chunk (65,536 samples, 3.3 s at 20 kHz), where a resume
+#: without room fails while it runs. A longer run only repeats these writes.
+RUN = ["multisine-encoder", "--duration", "5", "--checkpoint", "1", "--quiet"]
 
 
 def _file_size_limit(limit_bytes: int):
@@ -26,16 +31,24 @@ def _file_size_limit(limit_bytes: int):
 
 @pytest.fixture(scope="module")
 def interrupted(tmp_path_factory):
-    """A 120-s run stopped by Ctrl-C after a few checkpoints (kept as a resumable partial
-    file), and the same run uninterrupted; returns (folder, partial bytes)."""
+    """A run stopped by Ctrl-C after its second checkpoint (kept as a resumable partial file),
+    and the same run uninterrupted; returns (folder, partial bytes).
+
+    Both run under the fault-injection shim (``tests/fault_injection.py``), which only counts
+    their file calls here: the uninterrupted run's log gives the call at which the other sends
+    itself SIGINT, the first chunk write of its second checkpoint, so that the run stops at the
+    same point however busy the machine is (Ctrl-C is taken once that checkpoint is written).
+    """
     folder = tmp_path_factory.mktemp("interrupted")
-    whole = tendonvib("run", *RUN, "--out", "whole.h5", cwd=folder)
+    records = tmp_path_factory.mktemp("interrupted-shim")  # outside the counted folder
+    shim = Shim(build_shim(records), records / "runs")
+    whole = shim.run(["run", *RUN, "--out", "whole.h5"], folder, folder, log=True)
     assert whole.returncode == 0, whole.stderr
-    first = _start(["run", *RUN, "--out", "r.h5"], folder)
-    _wait_for(folder / "r.h5.partial", 3 << 20, first)  # about 3 s simulated, past 2 checkpoints
-    first.send_signal(signal.SIGINT)
-    _, err = first.communicate(timeout=120)
-    assert first.returncode == 130 and "keeps the run up to t =" in err, err
+    groups = chunk_write_groups(whole.calls)  # at the checkpoints at 1, 2, 3, 4 s, and the end
+    assert len(groups) >= 5, groups
+    first = shim.run(["run", *RUN, "--out", "r.h5"], folder, folder, signal_at=(groups[1], signal.SIGINT))
+    err = first.stderr
+    assert first.returncode == 130 and "keeps the run up to t = 2 s" in err, err
     partial = folder / "r.h5.partial"
     assert partial.exists() and not (folder / "r.h5").exists()
     return folder, partial.read_bytes()
@@ -141,19 +154,23 @@ def test_a_damaged_checkpoint_is_refused_and_the_partial_file_kept(interrupted, 
 def test_force_never_replaces_a_device_node(tmp_path, option):
     """``--force`` onto /dev/null or /dev/full: refused; the device is still a device."""
     (tmp_path / "small.toml").write_text(SMALL)
+    if option == "--json":  # one recording for both devices: identify only reads it
+        run = tendonvib("run", "small.toml", "--out", "r.h5", "--quiet", cwd=tmp_path)
+        assert run.returncode == 0, run.stderr
+        recording = (tmp_path / "r.h5").read_bytes()
     for device in ("/dev/null", "/dev/full"):
         if option == "--out":
             proc = tendonvib("run", "small.toml", "--out", device, "--force", "--quiet", cwd=tmp_path)
         else:
-            run = tendonvib("run", "small.toml", "--out", "r.h5", "--quiet", cwd=tmp_path)
-            assert run.returncode == 0, run.stderr
             proc = tendonvib(
                 "identify", "r.h5", "--input", "command_V", "--output", "cone_mm", "--json", device, "--force",
                 "--band", "20", "100", cwd=tmp_path,
             )  # fmt: skip
-            (tmp_path / "r.h5").unlink()
+            assert (tmp_path / "r.h5").read_bytes() == recording
         refused(proc, device, "character device", "never replaces")
         assert stat.S_ISCHR(os.stat(device).st_mode)
+    if option == "--json":
+        (tmp_path / "r.h5").unlink()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["small.toml"]
 
 
