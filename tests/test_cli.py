@@ -3,6 +3,7 @@
 user makes. Each bad input must give exit code 2 and one line ``tendonvib: error: ...`` that
 names the problem, with no traceback, and must leave the folder as it was."""
 
+import contextlib
 import json
 import os
 import resource
@@ -70,6 +71,19 @@ def small(tmp_path):
     return path
 
 
+@pytest.fixture(scope="module")
+def compiled_run(tmp_path_factory):
+    """``run SMALL --engine compiled --out compiled.h5 --quiet`` (the default engine) in a folder of
+    its own, made once: the reference of both engines' comparison and the unclipped run that warns
+    of nothing. Returns (the folder, the finished process)."""
+    folder = tmp_path_factory.mktemp("compiled")
+    (folder / "small.toml").write_text(SMALL)
+    proc = tendonvib(
+        "run", folder / "small.toml", "--engine", "compiled", "--out", "compiled.h5", "--quiet", cwd=folder
+    )
+    return folder, proc
+
+
 def test_help_version_and_every_subcommand_help(tmp_path):
     proc = tendonvib("--help", cwd=tmp_path)
     assert proc.returncode == 0
@@ -106,12 +120,13 @@ def test_run_list_names_every_ready_system(tmp_path):
         assert name in proc.stdout
 
 
-def test_run_both_engines_give_identical_files(tmp_path, small):
-    for engine in ("compiled", "fmpy"):
-        proc = tendonvib("run", small, "--engine", engine, "--out", f"{engine}.h5", "--quiet", cwd=tmp_path)
+def test_run_both_engines_give_identical_files(tmp_path, small, compiled_run):
+    folder, compiled = compiled_run
+    fmpy = tendonvib("run", small, "--engine", "fmpy", "--out", "fmpy.h5", "--quiet", cwd=tmp_path)
+    for engine, proc in (("compiled", compiled), ("fmpy", fmpy)):
         assert proc.returncode == 0, proc.stderr
         assert f"{engine}.h5: 0.2 s at 20000 Hz, 3 channels" in proc.stdout
-    a, b = channels(tmp_path / "compiled.h5"), channels(tmp_path / "fmpy.h5")
+    a, b = channels(folder / "compiled.h5"), channels(tmp_path / "fmpy.h5")
     assert set(a) == {"time_s", "command_V", "cone_mm"}
     for name in a:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
@@ -158,21 +173,37 @@ def _wait_for(path: Path, size: int, proc, timeout: float = 120.0) -> None:
         time.sleep(0.01)
 
 
-LONG = ["multisine-encoder", "--duration", "120", "--checkpoint", "1", "--quiet"]
+@contextlib.contextmanager
+def _paused(proc):
+    """``proc`` stopped (SIGSTOP) for the block: mid-run, its lock held and its partial file open,
+    for as long as the block needs, however slowly the block's own commands start; continued
+    (SIGCONT) after it, with any signal sent in the block delivered then."""
+    proc.send_signal(signal.SIGSTOP)
+    try:
+        yield
+    finally:
+        proc.send_signal(signal.SIGCONT)
+
+
+# 30 s simulated: a partial file reaches 3 MB after about 3 s simulated (past 2 checkpoints), and
+# the run is paused there while the other commands try, so that only the few milliseconds of the
+# poll in _wait_for must fit in the 27 s left (0.7 s of CPU at the run's 37x real time here).
+LONG = ["multisine-encoder", "--duration", "30", "--checkpoint", "1", "--quiet"]
 
 
 @pytest.mark.slow
 def test_sigint_then_resume_is_bit_identical_and_a_second_writer_harms_nothing(tmp_path):
     """Ctrl-C keeps the partial file and says so (exit 130); --resume finishes it and gives, bit
     for bit, the file of an uninterrupted run. A second run on the same --out while the first
-    writes fails cleanly and leaves the first run's file intact."""
+    writes (paused mid-run for it) fails cleanly and leaves the first run's file intact."""
     whole = tendonvib("run", *LONG, "--out", "whole.h5", cwd=tmp_path)
     assert whole.returncode == 0, whole.stderr
     first = _start(["run", *LONG, "--out", "r.h5"], tmp_path)
     _wait_for(tmp_path / "r.h5.partial", 3 << 20, first)  # about 3 s simulated, past 2 checkpoints
-    second = tendonvib("run", *LONG, "--out", "r.h5", cwd=tmp_path)
-    refused(second, "r.h5 is being written by another run")
-    first.send_signal(signal.SIGINT)
+    with _paused(first):
+        second = tendonvib("run", *LONG, "--out", "r.h5", cwd=tmp_path)
+        refused(second, "r.h5 is being written by another run")
+        first.send_signal(signal.SIGINT)
     _, err = first.communicate(timeout=120)
     assert first.returncode == 130, err
     assert "--resume" in err and "keeps the run up to t =" in err and "Traceback" not in err
@@ -191,14 +222,15 @@ def test_force_does_not_discard_a_run_being_written_and_resume_names_what_differ
     and both values."""
     first = _start(["run", *LONG, "--out", "r.h5"], tmp_path)
     _wait_for(tmp_path / "r.h5.partial", 1 << 20, first)
-    refused(tendonvib("run", *LONG, "--out", "r.h5", "--force", cwd=tmp_path), "being written by another run")
-    first.send_signal(signal.SIGINT)
+    with _paused(first):
+        refused(tendonvib("run", *LONG, "--out", "r.h5", "--force", cwd=tmp_path), "being written by another run")
+        first.send_signal(signal.SIGINT)
     _, err = first.communicate(timeout=120)
     assert first.returncode == 130, err
-    changed = [a if a != "120" else "60" for a in LONG]
+    changed = [a if a != "30" else "15" for a in LONG]
     refused(
         tendonvib("run", *changed, "--out", "r.h5", "--resume", cwd=tmp_path),
-        "is a different run (duration_s is 120.0 there and 60.0 here)",
+        "is a different run (duration_s is 30.0 there and 15.0 here)",
     )
 
 
@@ -265,10 +297,10 @@ def test_run_mistakes_get_one_line_and_change_nothing(tmp_path, small, args, mes
     assert listing(tmp_path) == before
 
 
-def test_a_clipped_command_is_a_warning_and_in_the_file(tmp_path, small):
+def test_a_clipped_command_is_a_warning_and_in_the_file(tmp_path, small, compiled_run):
     """A 500-V multisine: the 12-bit DAC clips it at +-10 V. The run completes (a saturated DAQ is
     a real experiment) but says so in one warning line, and the file counts the clipped samples;
-    the unclipped run warns of nothing."""
+    the unclipped run (the default engine's, :func:`compiled_run`) warns of nothing."""
     proc = tendonvib(
         "run", small, "--set", "components.source.options.amplitude=500", "--out", "clip.h5", "--quiet", cwd=tmp_path
     )
@@ -278,7 +310,7 @@ def test_a_clipped_command_is_a_warning_and_in_the_file(tmp_path, small):
     with h5py.File(tmp_path / "clip.h5") as f:
         clipped = json.loads(f.attrs["clipped_samples"])
     assert 0.9 * 4000 < clipped["dac.command"] <= 4000  # 0.2 s at 20 kHz
-    plain = tendonvib("run", small, "--out", "plain.h5", "--quiet", cwd=tmp_path)
+    plain = compiled_run[1]
     assert plain.returncode == 0 and plain.stderr == "", plain.stderr
 
 

@@ -60,7 +60,9 @@ def lab_files(folder: Path) -> None:
     little sensor noise; the responses are sampled exactly (scipy's zero-order-hold
     discretisation), each sample taken before the DAC's update at that instant (the
     acceleration has a direct feedthrough); lab.csv with the acceleration in g, lab.mat with the
-    displacement in mm."""
+    displacement in mm. The discretised plant is run as its transfer function (``lfilter`` from
+    rest, the same recursion as ``dlsim`` of the state space to 1e-13, without dlsim's loop in
+    Python over the samples)."""
     fs, n = 1000.0, 40000
     t = np.arange(n) / fs
     k = np.arange(2, 101)
@@ -72,7 +74,8 @@ def lab_files(folder: Path) -> None:
     outputs = {}
     for name, num in (("x_mm", [K * wn**2]), ("a_mmps2", [K * wn**2, 0, 0])):
         A, B, C, D, _ = signal.cont2discrete(signal.tf2ss(num, den), 1 / fs, method="zoh")
-        y = signal.dlsim((A, B, C, D, 1 / fs), u)[1][:, 0]
+        b, a = signal.ss2tf(A, B, C, D)
+        y = signal.lfilter(b[0], a, u)
         outputs[name] = y - D[0, 0] * (u - np.concatenate([[0.0], u[:-1]]))  # sampled before the update
     rng = np.random.default_rng(0)
     acc_g = outputs["a_mmps2"] * 1e-3 / 9.80665
